@@ -1,0 +1,1 @@
+"""Pure geometry: planar polygons, extruded solids, symmetry groups, rigid transforms."""

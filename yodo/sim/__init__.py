@@ -1,0 +1,1 @@
+"""Simulation: physics scene, cameras, sensor models."""

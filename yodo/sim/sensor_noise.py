@@ -1,0 +1,134 @@
+"""The sensor model every camera backend applies to its ideal images: texture, shading, noise.
+
+A backend produces, per pixel, the true z-depth, the hit point in the hit actor's local frame, the
+surface normal and the view ray. From those this module makes what the sensor reports:
+
+  gray  = 255 * albedo(p_local) * (ambient + diffuse * max(0, n.l)) + N(0, gray_noise_sigma)
+  depth = z + N(0, sigma(z)),  sigma(z) = depth_noise_sigma_m * (z / 1 m)^2
+  depth = 0 where z is outside [near_m, far_m], where the view ray meets the surface more than
+          grazing_dropout_deg off its normal, or at random with probability dropout_rate.
+
+Missing depth keeps its gray value: a structured-light sensor still images intensity where it
+cannot triangulate, so the gray image has no holes where the depth has.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+# Texture wavelengths stay well above the ~1.1 mm pixel footprint at 0.8 m so that sampling at
+# pixel centres (no anti-aliasing) does not alias into noise.
+MIN_WAVELENGTH_M = 0.005
+MAX_WAVELENGTH_M = 0.15
+
+
+def depth_sigma(z, sigma_1m: float):
+    """Depth noise standard deviation at z-depth z (metres)."""
+    return sigma_1m * np.square(z)
+
+
+@dataclass(frozen=True)
+class Texture:
+    """A procedural albedo modulation, a fixed function of the LOCAL surface point.
+
+    Because it is evaluated in the actor's own frame the texture moves rigidly with the actor,
+    which is what lets a feature tracker follow it. A product of two plane waves gives a
+    checker-like blob pattern with corners; two more single waves break its periodicity.
+    """
+
+    k: np.ndarray  # (4, 3) wave vectors, rad/m
+    phase: np.ndarray  # (4,)
+
+    @classmethod
+    def for_actor(cls, name: str, extent_m: float) -> "Texture":
+        # Seeded by the name only, not the camera seed: the texture belongs to the object and must
+        # look the same to every camera.
+        rng = np.random.default_rng(zlib.crc32(name.encode()))
+        lo = float(np.clip(extent_m / 12.0, MIN_WAVELENGTH_M, 0.03))
+        hi = float(np.clip(extent_m / 3.0, 2.0 * lo, MAX_WAVELENGTH_M))
+        wavelength = np.exp(rng.uniform(math.log(lo), math.log(hi), 4))
+        dirs = rng.normal(size=(4, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        k = (2.0 * np.pi / wavelength)[:, None] * dirs
+        return cls(k.astype(np.float32), rng.uniform(0, 2 * np.pi, 4).astype(np.float32))
+
+    def __call__(self, p_local: np.ndarray) -> np.ndarray:
+        """Texture value in [-1, 1] at (M, 3) local points."""
+        s = np.sin(p_local.astype(np.float32, copy=False) @ self.k.T + self.phase)
+        return 0.5 * s[:, 0] * s[:, 1] + 0.25 * s[:, 2] + 0.25 * s[:, 3]
+
+
+def lambert(n: np.ndarray, d_hat: np.ndarray, light: np.ndarray | None):
+    """(n.l term, |cos| of the view angle) for unit normals n and unit view rays d_hat.
+
+    light None is a headlight at the camera centre (l = -d_hat); else a unit direction towards
+    the light in the same frame as n. Normals are flipped to face the camera first, so meshes
+    with inconsistent winding still shade right.
+    """
+    ndot = np.einsum("ij,ij->i", n, d_hat)
+    cos_view = np.abs(ndot)
+    if light is None:
+        return cos_view, cos_view
+    lam = np.maximum(0.0, -np.sign(ndot) * (n @ light.astype(n.dtype)))
+    return lam, cos_view
+
+
+def shade(albedo: float, texture: Texture, p_local, lam, cfg) -> np.ndarray:
+    """Noise-free gray level (float32, 0..255) of hit points."""
+    a = albedo * (1.0 + cfg.texture_contrast * texture(p_local))
+    g = 255.0 * np.clip(a, 0.0, 1.0) * (cfg.ambient + cfg.diffuse * lam)
+    return np.minimum(g, 255.0).astype(np.float32, copy=False)
+
+
+class NoiseBank:
+    """Precomputed standard normals and uniforms, read at a random offset for each frame.
+
+    Drawing fresh noise for 2 x 300k pixels costs ~8 ms a frame, nearly half the frame budget. A
+    bank of `frames` frames' worth read at a seeded random offset costs ~nothing: each pixel's
+    noise is still i.i.d. within a frame, and consecutive frames read different (at worst
+    shifted) stretches. The shift is the documented price; at sigma of a few gray levels a
+    tracker cannot lock onto it. Everything is drawn from the camera's seeded Generator, so
+    frames are a deterministic function of the seed and the call sequence.
+    """
+
+    def __init__(self, n: int, rng: np.random.Generator, frames: int = 4):
+        self.n, self.rng = n, rng
+        size = frames * n + 7919  # + a prime, so offsets are not tied to the image width
+        self._normal = rng.standard_normal(size, dtype=np.float32)
+        self._uniform = rng.random(size, dtype=np.float32)
+
+    def _draw(self, bank: np.ndarray) -> np.ndarray:
+        off = int(self.rng.integers(0, bank.size - self.n + 1))
+        return bank[off:off + self.n]
+
+    def normal(self) -> np.ndarray:
+        return self._draw(self._normal)
+
+    def uniform(self) -> np.ndarray:
+        return self._draw(self._uniform)
+
+
+def apply_sensor_model(z, gray, cos_view, hit, cfg, bank: NoiseBank):
+    """Turn flat (N,) ideal images into the sensor's (depth float32, gray uint8), both flat.
+
+    z: true z-depth (any value where not hit); gray: noise-free gray level 0..255 (background
+    already filled in); cos_view: |cos| of the angle between view ray and normal; hit: bool.
+    """
+    valid = hit & (z >= cfg.near_m) & (z <= cfg.far_m)
+    valid &= cos_view >= math.cos(math.radians(cfg.grazing_dropout_deg))
+    if cfg.dropout_rate > 0:
+        valid &= bank.uniform() >= cfg.dropout_rate
+    depth = np.zeros(z.shape, np.float32)
+    zv = z[valid]
+    if cfg.depth_noise_sigma_m > 0:
+        zv = zv + depth_sigma(zv, cfg.depth_noise_sigma_m) * bank.normal()[: zv.size]
+    depth[valid] = zv
+    g = gray
+    if cfg.gray_noise_sigma > 0:
+        g = gray + cfg.gray_noise_sigma * bank.normal()
+    out = np.clip(g + 0.5, 0.0, 255.0).astype(np.uint8)
+    return depth, out

@@ -1,0 +1,40 @@
+"""The registry of pipeline stages (`yodo <stage>`) and benchmarks (`yodo bench <name>`).
+
+Entries name their modules as strings so `yodo --help` stays fast and a stage pulls in only what
+it needs.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    help: str
+    config_name: str  # conf/<config_name>.yaml
+    schema: str  # "module:DataclassName", registered as <config_name>_schema
+    run: str  # "module:function" taking the validated dataclass config
+    validate: str  # "module:function" raising ConfigError
+
+
+STAGES: dict[str, Stage] = {
+    s.name: s
+    for s in [
+        Stage("assets", "build a category's meshes, convex collision parts and receptacles",
+              "assets", "yodo.assets.config:AssetsConfig", "yodo.assets.build:run_stage",
+              "yodo.assets.config:validate"),
+    ]
+}
+
+BENCHES: dict[str, tuple[str, str]] = {
+    "assets": ("yodo.bench.assets:run", "time generating both categories with their receptacles"),
+    "camera": ("yodo.bench.camera:run", "ray-casting camera ms per 640x480 gray+depth frame, one core"),
+}
+
+
+def resolve(ref: str):
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)
