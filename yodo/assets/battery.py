@@ -48,7 +48,8 @@ def validate(p: BatteryParams, prefix: str = "battery") -> None:
     if p.wrap_step_mm > 0:
         require(0 < p.wrap_step_length_mm < 0.25 * body, k("wrap_step_length_mm"),
                 f"must be in (0, 25% of the body length), got {p.wrap_step_length_mm}")
-    require(p.segments >= 16, k("segments"), f"must be >= 16, got {p.segments}")
+    require(16 <= p.segments <= 64, k("segments"),
+            f"must be in [16, 64] (PhysX keeps at most 255 hull triangles), got {p.segments}")
 
 
 def slabs(p: BatteryParams) -> list[Slab]:

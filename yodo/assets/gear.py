@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from yodo.errors import require
-from yodo.geometry.polygon import regular_polygon
+from yodo.geometry.polygon import regular_polygon, simplify_ring
 from yodo.geometry.solid import Slab
 
 MM = 1e-3
@@ -92,7 +92,8 @@ def validate(p: GearParams, prefix: str = "gear") -> None:
             f"tip diameter {tip_d:.1f} mm exceeds what a {GRIPPER_STROKE_MM:.0f} mm gripper stroke can "
             f"grasp ({GRIPPER_STROKE_MM - GRIP_MARGIN_MM:.0f} mm); lower module_mm or teeth")
     require(float(_half_tooth_angle(p, tip_radius_mm(p))) > 0, k("teeth"), "teeth are pointed at the tip")
-    require(p.bore_segments >= 16, k("bore_segments"), f"must be >= 16, got {p.bore_segments}")
+    require(16 <= p.bore_segments <= 64, k("bore_segments"),
+            f"must be in [16, 64] (PhysX keeps at most 255 hull triangles), got {p.bore_segments}")
     require(p.flank_samples >= 2, k("flank_samples"), f"must be >= 2, got {p.flank_samples}")
     if p.hub_diameter_mm > 0 or p.hub_length_mm > 0:
         require(p.hub_length_mm > 0, k("hub_length_mm"), "a hub needs hub_length_mm > 0")
@@ -147,9 +148,15 @@ def tooth_profile_mm(p: GearParams) -> np.ndarray:
     return np.asarray(pts)
 
 
+# Profile vertices closer than this to the chord of their neighbours are dropped: PhysX would drop
+# them while cooking a hull anyway (its plane tolerance scales with the hull's size), and render
+# and collision geometry must stay identical.
+PROFILE_TOLERANCE_MM = 0.02
+
+
 def slabs(p: GearParams) -> list[Slab]:
     validate(p)
-    outer = tooth_profile_mm(p) * MM
+    outer = simplify_ring(tooth_profile_mm(p), PROFILE_TOLERANCE_MM) * MM
     bore = regular_polygon(p.bore_diameter_mm / 2 * MM, p.bore_segments, circumscribed=True)
     holes = [bore]
     if p.lightening_holes:

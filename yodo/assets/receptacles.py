@@ -26,7 +26,7 @@ class ReceptacleConfig:
     # Where bore - 5 mm would leave a shaft thinner than this, the loose clearance drops to 3 mm.
     loose_fallback_clearance_mm: float = 3.0
     min_shaft_diameter_mm: float = 3.0
-    shaft_segments: int = 96
+    shaft_segments: int = 64  # PhysX keeps at most 255 hull triangles: a prism of <= 64 sides
     shaft_base_diameter_mm: float = 50.0
     shaft_base_height_mm: float = 5.0
     shaft_protrusion_mm: float = 10.0  # shaft length above the gear's full height
@@ -49,7 +49,7 @@ def validate(c: ReceptacleConfig, prefix: str = "receptacles") -> None:
     for i, cl in enumerate(c.shaft_clearances_mm):
         require(cl > 0, f"{k('shaft_clearances_mm')}[{i}]", f"must be > 0, got {cl}")
     require(c.min_shaft_diameter_mm > 0, k("min_shaft_diameter_mm"), "must be > 0")
-    require(c.shaft_segments >= 16, k("shaft_segments"), "must be >= 16")
+    require(16 <= c.shaft_segments <= 64, k("shaft_segments"), "must be in [16, 64] (PhysX hull limit)")
     require(c.spring_free_length_mm > 0, k("spring_free_length_mm"), "must be > 0")
     require(0 < c.spring_seated_length_mm <= c.spring_free_length_mm / 2, k("spring_seated_length_mm"),
             f"the cell must compress the spring to half its free length or less: need "

@@ -35,6 +35,12 @@ def rectangle(size_x: float, size_y: float, center=(0.0, 0.0)) -> np.ndarray:
     return np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])
 
 
+def simplify_ring(ring: np.ndarray, tolerance: float) -> np.ndarray:
+    """Drop vertices within ``tolerance`` of the chord of their neighbours (Douglas-Peucker)."""
+    simple = Polygon(ring).simplify(tolerance, preserve_topology=True)
+    return np.asarray(simple.exterior.coords)[:-1]
+
+
 def signed_area(ring: np.ndarray) -> float:
     x, y = ring[:, 0], ring[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))

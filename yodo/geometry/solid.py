@@ -55,15 +55,36 @@ def render_mesh(slabs: list[Slab]) -> trimesh.Trimesh:
     return out
 
 
+# PhysX drops a hull vertex that lies within ~0.0007 x the hull's size of its neighbours' plane
+# (its cooking plane tolerance). A tall prism over a many-sided polygon (a shaft, a thin cell)
+# would lose its polygon's vertices and shrink by tens of microns, so such prisms are cut into
+# stacked ones small enough to keep every vertex, with a factor 2 of margin.
+PHYSX_PLANE_TOLERANCE_REL = 7e-4
+
+
+def _min_vertex_deviation(poly: np.ndarray) -> float:
+    """Smallest distance of a vertex from the chord of its two neighbours."""
+    a, b, c = np.roll(poly, 1, axis=0), poly, np.roll(poly, -1, axis=0)
+    ac = c - a
+    cross = np.abs(ac[:, 0] * (b - a)[:, 1] - ac[:, 1] * (b - a)[:, 0])
+    return float((cross / np.linalg.norm(ac, axis=1)).min())
+
+
 def convex_parts(slabs: list[Slab]) -> list[np.ndarray]:
     """Vertices (K, 3) of each convex prism whose union is the solid."""
     parts = []
     for slab in slabs:
         for poly in convex_decomposition(slab.outer, slab.holes):
             n = len(poly)
-            bottom = np.column_stack([poly, np.full(n, slab.z0)])
-            top = np.column_stack([poly, np.full(n, slab.z1)])
-            parts.append(np.vstack([bottom, top]))
+            height = slab.z1 - slab.z0
+            # Cutting below the polygon's own width cannot shrink the tolerance any further.
+            size_limit = max(_min_vertex_deviation(poly) / (2 * PHYSX_PLANE_TOLERANCE_REL),
+                             float(np.ptp(poly, axis=0).max()))
+            cuts = int(np.ceil(height / size_limit - 1e-9))
+            zs = np.linspace(slab.z0, slab.z1, cuts + 1)
+            for z0, z1 in zip(zs[:-1], zs[1:]):
+                parts.append(np.vstack([np.column_stack([poly, np.full(n, z0)]),
+                                        np.column_stack([poly, np.full(n, z1)])]))
     return parts
 
 

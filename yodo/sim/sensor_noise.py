@@ -43,6 +43,10 @@ class Texture:
     k: np.ndarray  # (4, 3) wave vectors, rad/m
     phase: np.ndarray  # (4,)
 
+    @property
+    def _kT(self) -> np.ndarray:
+        return np.ascontiguousarray(self.k.T)
+
     @classmethod
     def for_actor(cls, name: str, extent_m: float) -> "Texture":
         # Seeded by the name only, not the camera seed: the texture belongs to the object and must
@@ -58,23 +62,24 @@ class Texture:
 
     def __call__(self, p_local: np.ndarray) -> np.ndarray:
         """Texture value in [-1, 1] at (M, 3) local points."""
-        s = np.sin(p_local.astype(np.float32, copy=False) @ self.k.T + self.phase)
+        s = np.sin(p_local.astype(np.float32, copy=False) @ self._kT + self.phase)
         return 0.5 * s[:, 0] * s[:, 1] + 0.25 * s[:, 2] + 0.25 * s[:, 3]
 
 
 def lambert(n: np.ndarray, d_hat: np.ndarray, light: np.ndarray | None):
-    """(n.l term, |cos| of the view angle) for unit normals n and unit view rays d_hat.
+    """(n.l term, |cos| of the view angle) for (M, 3) unit normals n and unit view rays d_hat.
 
     light None is a headlight at the camera centre (l = -d_hat); else a unit direction towards
     the light in the same frame as n. Normals are flipped to face the camera first, so meshes
     with inconsistent winding still shade right.
     """
-    ndot = np.einsum("ij,ij->i", n, d_hat)
+    # Column-wise: numpy is slow on (M, 3) rows.
+    ndot = n[:, 0] * d_hat[:, 0] + n[:, 1] * d_hat[:, 1] + n[:, 2] * d_hat[:, 2]
     cos_view = np.abs(ndot)
     if light is None:
         return cos_view, cos_view
-    lam = np.maximum(0.0, -np.sign(ndot) * (n @ light.astype(n.dtype)))
-    return lam, cos_view
+    nl = n[:, 0] * light[0] + n[:, 1] * light[1] + n[:, 2] * light[2]
+    return np.maximum(0.0, -np.sign(ndot) * nl), cos_view
 
 
 def shade(albedo: float, texture: Texture, p_local, lam, cfg) -> np.ndarray:
@@ -82,6 +87,13 @@ def shade(albedo: float, texture: Texture, p_local, lam, cfg) -> np.ndarray:
     a = albedo * (1.0 + cfg.texture_contrast * texture(p_local))
     g = 255.0 * np.clip(a, 0.0, 1.0) * (cfg.ambient + cfg.diffuse * lam)
     return np.minimum(g, 255.0).astype(np.float32, copy=False)
+
+
+def measurable(z, cos_view, cfg) -> np.ndarray:
+    """Where a hit yields a depth: inside the measuring range and not seen edge-on."""
+    ok = (z >= cfg.near_m) & (z <= cfg.far_m)
+    ok &= cos_view >= math.cos(math.radians(cfg.grazing_dropout_deg))
+    return ok
 
 
 class NoiseBank:
@@ -112,23 +124,25 @@ class NoiseBank:
         return self._draw(self._uniform)
 
 
-def apply_sensor_model(z, gray, cos_view, hit, cfg, bank: NoiseBank):
-    """Turn flat (N,) ideal images into the sensor's (depth float32, gray uint8), both flat.
+def apply_sensor_model(z, gray, ok, cfg, bank: NoiseBank):
+    """Turn flat (N,) float32 ideal images into the sensor's (depth float32, gray uint8).
 
-    z: true z-depth (any value where not hit); gray: noise-free gray level 0..255 (background
-    already filled in); cos_view: |cos| of the angle between view ray and normal; hit: bool.
+    z: true z-depth (anything, inf included, where not ok); gray: noise-free gray level 0..255
+    with the background filled in; ok: hit and measurable() there. Returns new arrays.
     """
-    valid = hit & (z >= cfg.near_m) & (z <= cfg.far_m)
-    valid &= cos_view >= math.cos(math.radians(cfg.grazing_dropout_deg))
+    valid = ok
     if cfg.dropout_rate > 0:
-        valid &= bank.uniform() >= cfg.dropout_rate
-    depth = np.zeros(z.shape, np.float32)
-    zv = z[valid]
+        valid = ok & (bank.uniform() >= np.float32(cfg.dropout_rate))
+    d = z
     if cfg.depth_noise_sigma_m > 0:
-        zv = zv + depth_sigma(zv, cfg.depth_noise_sigma_m) * bank.normal()[: zv.size]
-    depth[valid] = zv
-    g = gray
-    if cfg.gray_noise_sigma > 0:
-        g = gray + cfg.gray_noise_sigma * bank.normal()
-    out = np.clip(g + 0.5, 0.0, 255.0).astype(np.uint8)
-    return depth, out
+        with np.errstate(invalid="ignore", over="ignore"):  # inf z off `valid` is discarded
+            d = z * z
+            d *= np.float32(cfg.depth_noise_sigma_m)
+            d *= bank.normal()
+            d += z
+    depth = np.where(valid, d, np.float32(0.0))
+    g = np.multiply(bank.normal(), np.float32(cfg.gray_noise_sigma))
+    g += gray
+    g += np.float32(0.5)  # round to nearest on the cast below
+    np.clip(g, 0.0, 255.0, out=g)
+    return depth, g.astype(np.uint8)

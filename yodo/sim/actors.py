@@ -1,0 +1,92 @@
+"""SAPIEN actors from asset-manifest entries (collision only: headless SAPIEN has no renderer).
+
+PhysX drops hull vertices that lie within ``planeTolerance`` (0.7 mm at SAPIEN's 1 m tolerance
+scale) of the hull while cooking, which turns a tooth flank into a chord and rounds a 0.05 mm
+radial gap away. We therefore cook every convex part in millimetres and give the shape a 1e-3
+mesh scale, and yodo.geometry.solid cuts tall prisms into squat ones, since the tolerance also
+grows with the hull's size. A vertex may still go where it is within a few microns of its
+neighbours' chord (tooth flanks); a part whose cooked hull misses any of its vertices by more
+than ``COOK_TOLERANCE_REL`` of its size (min ``COOK_TOLERANCE_M``) is an error, not a silent
+approximation. Shaft and bore clearances survive cooking exactly (tests/sim/test_actors.py).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import sapien
+import trimesh
+from scipy.spatial import ConvexHull
+
+from yodo.errors import ArtifactError
+
+BODY_TYPES = ("dynamic", "kinematic", "static")
+COOK_SCALE = 1e3  # metres -> millimetres for cooking
+COOK_TOLERANCE_M = 2e-6
+COOK_TOLERANCE_REL = 1e-3
+
+
+def load_part_vertices(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise ArtifactError(f"missing collision part {path} (produced by rule 'assets')")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as e:  # trimesh raises many types on a corrupt file
+        raise ArtifactError(f"corrupt collision part {path}: {e} (rerun rule 'assets')") from e
+    if len(mesh.vertices) < 4:
+        raise ArtifactError(f"corrupt collision part {path}: fewer than 4 vertices (rerun rule 'assets')")
+    return np.unique(np.asarray(mesh.vertices, dtype=np.float64), axis=0)
+
+
+def convex_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMaterial, *, density: float,
+                 source: str = "part") -> sapien.physx.PhysxCollisionShapeConvexMesh:
+    shape = sapien.physx.PhysxCollisionShapeConvexMesh(
+        vertices=(vertices_m * COOK_SCALE).astype(np.float32),
+        scale=np.full(3, 1.0 / COOK_SCALE, dtype=np.float32), material=material)
+    cooked = np.asarray(shape.get_vertices(), dtype=np.float64) / COOK_SCALE
+    if len(cooked) != len(vertices_m):
+        # Signed distance of every input vertex to the cooked hull's facet planes.
+        planes = ConvexHull(cooked).equations
+        outside = float((vertices_m @ planes[:, :3].T + planes[:, 3]).max(axis=1).max())
+        size = float(np.ptp(vertices_m, axis=0).max())
+        if outside > max(COOK_TOLERANCE_M, COOK_TOLERANCE_REL * size):
+            raise ArtifactError(f"PhysX cooked {source} into {len(cooked)} of its {len(vertices_m)} vertices, "
+                                f"losing {outside * 1e6:.1f} um of its shape; the part is not convex")
+    shape.set_density(density)
+    return shape
+
+
+def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, body_type: str = "dynamic",
+                density: float = 1200.0, name: str | None = None, pose: sapien.Pose | None = None,
+                material: sapien.physx.PhysxMaterial | None = None) -> sapien.Entity:
+    """An actor whose collision shape is the entry's exact convex parts, one convex shape each."""
+    if body_type not in BODY_TYPES:
+        raise ValueError(f"body_type must be one of {BODY_TYPES}, got {body_type!r}")
+    root = Path(manifest_dir)
+    material = material or sapien.physx.get_default_material()
+    if body_type == "static":
+        component = sapien.physx.PhysxRigidStaticComponent()
+    else:
+        component = sapien.physx.PhysxRigidDynamicComponent()
+        component.kinematic = body_type == "kinematic"
+    part_meshes = []
+    for rel in entry["collision"]:
+        verts = load_part_vertices(root / rel)
+        component.attach(convex_shape(verts, material, density=density, source=rel))
+        part_meshes.append(trimesh.convex.convex_hull(verts))
+    if body_type == "dynamic":
+        # PhysX derives mass from the cooked (millimetre, rescaled) hulls wrongly, so set it from
+        # the parts: they do not overlap, so their mass properties add.
+        props = trimesh.util.concatenate(part_meshes)
+        props.density = density
+        component.mass = float(props.mass)
+        component.cmass_local_pose = sapien.Pose(props.center_mass)
+        component.inertia = np.diag(props.moment_inertia).astype(np.float32)
+    entity = sapien.Entity()
+    entity.name = name or entry["name"]
+    entity.add_component(component)
+    if pose is not None:
+        entity.pose = pose
+    scene.add_entity(entity)
+    return entity
