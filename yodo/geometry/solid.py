@@ -46,7 +46,7 @@ def render_mesh(slabs: list[Slab]) -> trimesh.Trimesh:
     solid = manifold3d.Manifold.batch_boolean([_slab_manifold(s) for s in slabs], manifold3d.OpType.Add)
     if solid.status() != manifold3d.Error.NoError:
         raise ValueError(f"manifold union failed: {solid.status()}")
-    mesh = solid.to_mesh()
+    mesh = solid.to_mesh64()  # float64: keep vertices exactly where the slabs put them
     out = trimesh.Trimesh(
         vertices=np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3],
         faces=np.asarray(mesh.tri_verts, dtype=np.int64),

@@ -48,10 +48,11 @@ def _runs(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray,
-              dx: np.ndarray, min_z: float = 1e-3):
+              dx: np.ndarray, dy_rows: np.ndarray, min_z: float = 1e-3):
     """Candidate fragments of a mesh nearer than zbuf: (pixel index, z-depth, face index).
 
-    dx: flat (H*W,) normalised image x, (u - cx)/fx, of every pixel. Returns None when a
+    dx: flat (H*W,) float32 normalised image x, (u - cx)/fx, of every pixel; dy_rows: (H,)
+    float32 (v - cy)/fy of every row. Returns None when a
     vertex is nearer than min_z (the projection would wrap): the caller must ray cast instead.
     zbuf is the flat (H*W,) depth found so far (inf: nothing).
     """
@@ -105,7 +106,7 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray
     hface = np.concatenate([face, face])
     # 1/z = A*dx + B*dy + C on the face plane, with (dx, dy) the normalised image coordinates.
     inv_d = 1.0 / d[hface]
-    A, B, C = (np.take(nc[:, k], hface) * inv_d for k in range(3))
+    A, B, C = ((np.take(nc[:, k], hface) * inv_d).astype(np.float32) for k in range(3))
     # One (half-face, row) pair per covered row.
     p, row = _runs(start, count.astype(np.int64))
     y = row.astype(np.float64)
@@ -113,8 +114,8 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray
     x2 = ub[p] + (y - vb[p]) * sb[p]
     c0 = np.maximum(np.ceil(np.minimum(x1, x2)), 0).astype(np.int64)
     n = np.maximum(np.minimum(np.floor(np.maximum(x1, x2)), W - 1).astype(np.int64) - c0 + 1, 0)
-    a = A[p].astype(np.float32)
-    c = (B[p] * ((y - intr.cy) / intr.fy) + C[p]).astype(np.float32)
+    a = A[p]
+    c = B[p] * dy_rows[row] + C[p]
     q, pix = _runs(row * W + c0, n)
     with np.errstate(divide="ignore"):
         zf = 1.0 / (a[q] * dx[pix] + c[q])

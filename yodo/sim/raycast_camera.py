@@ -96,6 +96,7 @@ class RaycastCamera(Camera):
         # ((u - cx)/fx, (v - cy)/fy, 1) and its hit parameter is z-depth.
         dx, dy = ((u - cfg.cx) / cfg.fx).ravel(), ((v - cfg.cy) / cfg.fy).ravel()
         self._dx, self._dy = dx.astype(np.float32), dy.astype(np.float32)
+        self._dy_rows = self._dy[::w].copy()
         self._inv_norm = (1.0 / np.sqrt(dx * dx + dy * dy + 1.0)).astype(np.float32)
         self._actors: dict[str, _Actor] = {}
         self._static: _Buffers | None = None
@@ -191,16 +192,21 @@ class RaycastCamera(Camera):
             self._write(a, camera_T_obj, idx[hit], th[hit], n, buf)
 
     def _write(self, a: _Actor, camera_T_obj, idx, z, n_local, buf: _Buffers) -> None:
-        """Shade the surface of actor a seen at flat pixels idx at z-depth z into buf."""
-        R, t = camera_T_obj[:3, :3].astype(np.float32), camera_T_obj[:3, 3].astype(np.float32)
+        """Shade the surface of actor a seen at flat pixels idx at z-depth z into buf.
+
+        n_local: (M, 3) unit normals in the actor frame.
+        """
+        R = camera_T_obj[:3, :3].astype(np.float32)
+        t_local = (camera_T_obj[:3, :3].T @ camera_T_obj[:3, 3]).astype(np.float32)
         z = z.astype(np.float32, copy=False)
-        dc = np.empty((idx.size, 3), np.float32)  # camera-frame ray (dx, dy, 1)
-        dc[:, 0], dc[:, 1], dc[:, 2] = self._dx[idx], self._dy[idx], 1.0
-        # Shading is rotation invariant, so it runs in the actor frame with the light moved there.
-        d_hat = (dc * self._inv_norm[idx, None]) @ R
-        p_local = (dc * z[:, None] - t) @ R
+        # Everything as (3, M) rows. The camera-frame ray is (dx, dy, 1); shading is rotation
+        # invariant, so it runs in the actor frame with the ray and the light moved there.
+        d_local = R.T @ np.stack([self._dx[idx], self._dy[idx], np.ones_like(z)])
+        p_local = d_local * z
+        p_local -= t_local[:, None]
+        d_local *= self._inv_norm[idx]
         light = None if self._light_world is None else a.pose[:3, :3].T @ self._light_world
-        lam, cos_view = lambert(n_local.astype(np.float32, copy=False), d_hat, light)
+        lam, cos_view = lambert(n_local.T.astype(np.float32), d_local, light)
         buf.z[idx] = z
         buf.seg[idx] = a.actor_id
         buf.gray[idx] = shade(a.albedo, a.texture, p_local, lam, self.cfg)
@@ -226,7 +232,7 @@ class RaycastCamera(Camera):
         for k, (a, cTo) in enumerate(zip(actors, poses)):
             if not self._may_show(a, cTo, buf):
                 continue
-            res = rasterize(a.raster, cTo, self.intrinsics, buf.z, self._dx)
+            res = rasterize(a.raster, cTo, self.intrinsics, buf.z, self._dx, self._dy_rows)
             if res is None:
                 fallback.append(k)
             elif res[0].size:

@@ -43,9 +43,6 @@ class Texture:
     k: np.ndarray  # (4, 3) wave vectors, rad/m
     phase: np.ndarray  # (4,)
 
-    @property
-    def _kT(self) -> np.ndarray:
-        return np.ascontiguousarray(self.k.T)
 
     @classmethod
     def for_actor(cls, name: str, extent_m: float) -> "Texture":
@@ -61,29 +58,31 @@ class Texture:
         return cls(k.astype(np.float32), rng.uniform(0, 2 * np.pi, 4).astype(np.float32))
 
     def __call__(self, p_local: np.ndarray) -> np.ndarray:
-        """Texture value in [-1, 1] at (M, 3) local points."""
-        s = np.sin(p_local.astype(np.float32, copy=False) @ self._kT + self.phase)
-        return 0.5 * s[:, 0] * s[:, 1] + 0.25 * s[:, 2] + 0.25 * s[:, 3]
+        """Texture value in [-1, 1] at local points given as (3, M) rows x, y, z."""
+        s = self.k @ p_local.astype(np.float32, copy=False)
+        s += self.phase[:, None]
+        np.sin(s, out=s)
+        return 0.5 * s[0] * s[1] + 0.25 * (s[2] + s[3])
 
 
 def lambert(n: np.ndarray, d_hat: np.ndarray, light: np.ndarray | None):
-    """(n.l term, |cos| of the view angle) for (M, 3) unit normals n and unit view rays d_hat.
+    """(n.l term, |cos| of the view angle) for unit normals n and unit view rays d_hat.
 
-    light None is a headlight at the camera centre (l = -d_hat); else a unit direction towards
-    the light in the same frame as n. Normals are flipped to face the camera first, so meshes
-    with inconsistent winding still shade right.
+    Vectors are (3, M) rows x, y, z: numpy is slow on (M, 3) rows. light None is a headlight
+    at the camera centre (l = -d_hat); else a unit direction towards the light in the same
+    frame as n. Normals are flipped to face the camera first, so meshes with inconsistent
+    winding still shade right.
     """
-    # Column-wise: numpy is slow on (M, 3) rows.
-    ndot = n[:, 0] * d_hat[:, 0] + n[:, 1] * d_hat[:, 1] + n[:, 2] * d_hat[:, 2]
+    ndot = n[0] * d_hat[0] + n[1] * d_hat[1] + n[2] * d_hat[2]
     cos_view = np.abs(ndot)
     if light is None:
         return cos_view, cos_view
-    nl = n[:, 0] * light[0] + n[:, 1] * light[1] + n[:, 2] * light[2]
+    nl = n[0] * light[0] + n[1] * light[1] + n[2] * light[2]
     return np.maximum(0.0, -np.sign(ndot) * nl), cos_view
 
 
 def shade(albedo: float, texture: Texture, p_local, lam, cfg) -> np.ndarray:
-    """Noise-free gray level (float32, 0..255) of hit points."""
+    """Noise-free gray level (float32, 0..255) of hit points; p_local is (3, M)."""
     a = albedo * (1.0 + cfg.texture_contrast * texture(p_local))
     g = 255.0 * np.clip(a, 0.0, 1.0) * (cfg.ambient + cfg.diffuse * lam)
     return np.minimum(g, 255.0).astype(np.float32, copy=False)

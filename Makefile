@@ -1,0 +1,38 @@
+# Two commands on a fresh machine:  `make reproduce`  and  `make test`.
+# Both create .venv when missing, install the Debian package libusb-1.0-0 (Open3D needs it),
+# install torch 2.13.0 first (the CPU wheel; a bare `torch` would pull a CUDA build), install
+# this project in editable mode, and then run the pipeline or the test suite.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   ?= .venv
+BIN    := $(abspath $(VENV))/bin
+STAMP  := $(VENV)/.installed
+CORES  ?= 2
+export PATH := $(BIN):$(PATH)
+
+.PHONY: reproduce test install system-deps clean-results
+
+reproduce: install
+	snakemake --cores $(CORES)
+
+test: install
+	pytest
+
+install: system-deps $(STAMP)
+
+system-deps:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
+	  echo "installing libusb-1.0-0 (needed by Open3D)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+clean-results:
+	rm -rf results .snakemake

@@ -1,0 +1,25 @@
+# yodo: "You Only Demonstrate Once" (RSS 2022) rebuilt in simulation.
+#   snakemake --cores 2                                        full reproduction (conf/pipeline/default.yaml)
+#   snakemake --cores 2 --configfile conf/pipeline/smoke.yaml  CI-sized end-to-end run
+# Every rule calls `yodo <stage>` with Hydra overrides; stage configs live in conf/.
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "conf/pipeline/default.yaml"
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+RESULTS = config["results_dir"]
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/assets.smk"
+
+
+rule all:
+    input:
+        expand(f"{RESULTS}/assets/{{category}}", category=config["categories"]),
+    default_target: True

@@ -1,0 +1,9 @@
+# CI-sized end-to-end run: `snakemake --cores 2 --configfile conf/pipeline/smoke.yaml`.
+# Writes under results/smoke so it never clobbers the full reproduction.
+results_dir: results/smoke
+seed: 0
+profile: smoke
+camera: raycast
+categories: [gear, battery]
+assets:
+  generator_count: 0

@@ -1,0 +1,18 @@
+# Procedural object categories: meshes, exact convex collision parts, receptacles.
+
+
+rule assets:
+    output:
+        directory(f"{RESULTS}/assets/{{category}}"),
+    log:
+        f"{RESULTS}/logs/assets/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/assets/{{category}}.tsv"
+    params:
+        generator_count=config["assets"]["generator_count"],
+        generator_seed=config["seed"],
+    threads: 1
+    shell:
+        "yodo assets category={wildcards.category} out_dir={output} "
+        "category.generator.count={params.generator_count} category.generator.seed={params.generator_seed} "
+        "hydra.run.dir={output}/.hydra_run > {log} 2>&1"

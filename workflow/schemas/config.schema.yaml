@@ -1,0 +1,37 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: yodo pipeline config (conf/pipeline/*.yaml)
+type: object
+additionalProperties: false
+properties:
+  results_dir:
+    type: string
+    description: where every artifact goes
+  seed:
+    type: integer
+    minimum: 0
+    description: the seed every seeded stage derives its own from
+  profile:
+    type: string
+    enum: [smoke, cpu, paper]
+    description: compute profile of the learning stages (smoke = seconds, cpu = these 2-core machines, paper = GPU/cluster)
+  camera:
+    type: string
+    enum: [raycast, sapien]
+    description: camera backend (raycast = CPU Open3D; sapien = needs a Vulkan device)
+  categories:
+    type: array
+    items:
+      type: string
+      enum: [gear, battery]
+    minItems: 1
+    uniqueItems: true
+  assets:
+    type: object
+    additionalProperties: false
+    properties:
+      generator_count:
+        type: integer
+        minimum: 0
+        description: seeded random training instances added per category
+    required: [generator_count]
+required: [results_dir, seed, profile, camera, categories, assets]
