@@ -202,6 +202,8 @@ def test_rasteriser_matches_ray_caster_on_robot_link():
         cam.set_pose("gear", pose((0.05, -0.05, 0.2), (1.0, 0.3, 0.0)))
         frames.append(cam.render())
     cast, raster = frames
+    assert cast.meta["rays_cast"] > 0 and raster.meta["rays_cast"] == 0
+    assert raster.meta["fragments"] > 0
     assert (cast.segmentation > 0).sum() > 2000
     # Same pixel coverage up to float rounding exactly on an edge, same depth.
     same = cast.segmentation == raster.segmentation

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 import trimesh
+from rich.console import Console
 from rich.progress import Progress
 
 from yodo.assets import categories
@@ -93,7 +94,7 @@ def build(cfg: AssetsConfig) -> dict:
     step = cfg.category.symmetry_step_deg
     symmetry = {"type": "rotation_z", "axis": [0.0, 0.0, 1.0], "step_deg": step, "order": int(round(360 / step))}
     instances, receptacles = [], []
-    with Progress(transient=True) as progress:
+    with Progress(console=Console(stderr=True), transient=True) as progress:
         task = progress.add_task(f"assets {cat.name}", total=len(items))
         for name, split, params in items:
             slabs = cat.slabs(params)

@@ -130,13 +130,21 @@ def sapien_pose_matrix(entity) -> np.ndarray:
     return np.asarray(pose.to_transformation_matrix(), dtype=np.float64)
 
 
+_BOTTOM = np.array([0.0, 0.0, 0.0, 1.0])
+
+
 def check_pose(T, what: str) -> np.ndarray:
+    """T as a float64 4x4 rigid transform, or ValueError. Called per actor per frame: cheap."""
     T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+    if T.shape != (4, 4) or not np.isfinite(T).all():
         raise ValueError(f"{what}: expected a finite 4x4 matrix, got shape {T.shape}")
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
-        raise ValueError(f"{what}: rotation block is not a proper rotation")
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    # float32 SAPIEN poses are orthonormal to ~1e-7; 1e-4 only rejects real mistakes.
+    if (det < 0 or np.abs(R.T @ R - np.eye(3)).max() > 1e-4
+            or np.abs(T[3] - _BOTTOM).max() > 1e-9):
+        raise ValueError(f"{what}: not a rigid transform (rotation block or bottom row)")
     return T
 
 

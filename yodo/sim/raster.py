@@ -105,8 +105,9 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray
     sb = np.concatenate([slope(u0, v0, u1, v1), slope(u1, v1, u2, v2)])
     hface = np.concatenate([face, face])
     # 1/z = A*dx + B*dy + C on the face plane, with (dx, dy) the normalised image coordinates.
-    inv_d = 1.0 / d[hface]
-    A, B, C = ((np.take(nc[:, k], hface) * inv_d).astype(np.float32) for k in range(3))
+    with np.errstate(divide="ignore", invalid="ignore"):  # d = 0: degenerate; NaN z is dropped
+        inv_d = 1.0 / d[hface]
+        A, B, C = [(np.take(nc[:, k], hface) * inv_d).astype(np.float32) for k in range(3)]
     # One (half-face, row) pair per covered row.
     p, row = _runs(start, count.astype(np.int64))
     y = row.astype(np.float64)
@@ -117,7 +118,7 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray
     a = A[p]
     c = B[p] * dy_rows[row] + C[p]
     q, pix = _runs(row * W + c0, n)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         zf = 1.0 / (a[q] * dx[pix] + c[q])
     near = np.flatnonzero((zf < zbuf[pix]) & (zf > 0))
     return pix[near], zf[near], hface[p[q[near]]]

@@ -1,14 +1,16 @@
-"""CPU ray-casting camera on Open3D's RaycastingScene (Embree), for machines without Vulkan.
+"""CPU camera for machines without Vulkan: Open3D ray casting plus a numpy rasteriser.
 
-Speed is the design driver: Open3D costs ~180 ns per hitting ray on one core, so a full
-640x480 cast is ~55 ms. Hence:
-  * every actor gets its own RaycastingScene of its LOCAL mesh, built once; a pose change costs
-    nothing (rebuilding a world-frame BVH of the cell, ~19k triangles, costs ~11 ms);
-  * rays are transformed into the actor's frame instead (rigid transform, so the hit parameter t
-    is unchanged, and with camera-frame directions (x, y, 1) t is z-depth directly);
-  * an actor is cast only for the pixels inside the projection of its convex hull, and not where
-    something already hit is nearer than the actor's nearest hull point;
-  * static actors are cast once per camera pose and cached; only dynamic ones are cast per frame.
+Speed on one core is the design driver. Open3D's RaycastingScene (Embree) costs ~150 ns per
+ray on a box and ~250-350 ns on a ~1.5k-triangle robot link, so a full 640x480 cast is ~50 ms
+and a moving arm covering 10% of the frame ~10 ms. Hence:
+  * static actors (table, receptacle) are ray cast once per camera pose, each in its own
+    RaycastingScene of its LOCAL mesh (rays go into the actor frame: rigid, so the hit parameter
+    is unchanged, and with camera rays (x, y, 1) it is z-depth), only for the pixels inside the
+    projection of its convex hull; the result is cached;
+  * dynamic actors are rasterised every frame (`raster.py`), which gives the same pixels and
+    depths as casting (tested) at a fraction of the cost, then z-buffer merged over the cache;
+  * a dynamic actor reaching behind the camera plane, where projection breaks, is ray cast.
+Gray shading, texture and all sensor noise are `sensor_noise`'s, shared with the SAPIEN backend.
 """
 
 from __future__ import annotations
@@ -186,7 +188,8 @@ class RaycastCamera(Camera):
             rays[:, 3 + j] = dx * Rf[0, j] + dy * Rf[1, j] + Rf[2, j]
         out = a.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=NTHREADS)
         th = out["t_hit"].numpy()
-        hit = np.flatnonzero(th < buf.z[idx])  # a miss (inf) never wins
+        # A miss (inf) never wins; t ~ 0 is the camera centre lying on the surface itself.
+        hit = np.flatnonzero((th < buf.z[idx]) & (th > 1e-6))
         if hit.size:
             n = np.take(out["primitive_normals"].numpy(), hit, axis=0)
             self._write(a, camera_T_obj, idx[hit], th[hit], n, buf)
@@ -258,13 +261,16 @@ class RaycastCamera(Camera):
 
     def _ideal(self) -> _Buffers:
         inv = np.linalg.inv(self.world_T_camera)
-        if self._static is None:
+        rebuilt = self._static is None
+        if rebuilt:
             self._static = _Buffers(self._dx.size, self.cfg.background_gray)
             for a in self._actors.values():
                 if a.static:
                     self._cast(a, inv @ a.pose, self._static)
         buf = self._work
         buf.load(self._static)
+        if rebuilt:  # the frame that paid for the cache reports its rays
+            buf.rays = self._static.rays
         dyn = [a for a in self._actors.values() if not a.static]
         poses = [inv @ a.pose for a in dyn]
         for k in self._rasterize(dyn, poses, buf):

@@ -1,0 +1,68 @@
+"""The Snakemake DAG end to end at the smoke profile, plus dry-runs and lint of both configs."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO
+
+SNAKEMAKE = [sys.executable, "-m", "snakemake"]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    return env
+
+
+def _snakemake(*args, cwd):
+    return subprocess.run([*SNAKEMAKE, *args], cwd=cwd, env=_env(), capture_output=True, text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    """A copy of the workflow files, so the smoke run writes nowhere in the checkout."""
+    wd = tmp_path_factory.mktemp("smoke")
+    shutil.copy(REPO / "Snakefile", wd / "Snakefile")
+    shutil.copytree(REPO / "workflow", wd / "workflow")
+    shutil.copytree(REPO / "conf" / "pipeline", wd / "conf" / "pipeline")
+    return wd
+
+
+@pytest.mark.parametrize("configfile", ["conf/pipeline/default.yaml", "conf/pipeline/smoke.yaml"])
+def test_dry_run_is_clean(workdir, configfile):
+    r = _snakemake("-n", "--cores", "2", "--configfile", configfile, cwd=workdir)
+    assert r.returncode == 0, r.stderr
+    assert "rule assets" in r.stdout + r.stderr
+
+
+def test_lint_leaves_only_the_justified_conda_lint(workdir):
+    r = _snakemake("--lint", cwd=workdir)
+    lints = [ln.strip() for ln in (r.stdout + r.stderr).splitlines() if ln.strip().startswith("* ")]
+    assert lints and all("conda environment or container" in ln for ln in lints), lints
+
+
+def test_bad_pipeline_config_is_rejected(workdir):
+    r = _snakemake("-n", "--cores", "2", "--config", "categories=[spoon]", cwd=workdir)
+    assert r.returncode != 0
+    assert "spoon" in r.stdout + r.stderr
+
+
+def test_smoke_dag_runs_end_to_end(workdir):
+    r = _snakemake("--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    results = workdir / "results" / "smoke"
+    for category in ("gear", "battery"):
+        manifest = json.loads((results / "assets" / category / "manifest.json").read_text())
+        assert manifest["category"] == category and manifest["counts"]["test"] > 0
+        assert (results / "logs" / "assets" / f"{category}.log").stat().st_size > 0
+        assert (results / "benchmarks" / "assets" / f"{category}.tsv").exists()
+        # Hydra's run dir is pinned inside the rule's output.
+        assert (results / "assets" / category / ".hydra_run" / "config" / "config.yaml").exists()
+    again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
+    assert "Nothing to be done" in again.stdout + again.stderr
