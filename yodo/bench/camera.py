@@ -175,6 +175,7 @@ def run(args: list[str]) -> dict:
         "cores": 1,
         "triangles": int(triangles),
         "ms_per_frame": round(float(ms.mean()), 3),
+        "ms_per_frame_min": round(float(ms.min()), 3),  # robust to a busy machine
         "ms_per_frame_p50": round(float(np.percentile(ms, 50)), 3),
         "ms_per_frame_p95": round(float(np.percentile(ms, 95)), 3),
         "ms_first_frame": round(1e3 * first, 3),

@@ -47,14 +47,15 @@ def _runs(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return owner, value
 
 
-def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray,
+def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, inv_zbuf: np.ndarray,
               dx: np.ndarray, dy_rows: np.ndarray, min_z: float = 1e-3):
-    """Candidate fragments of a mesh nearer than zbuf: (pixel index, z-depth, face index).
+    """Candidate fragments of a mesh nearer than a depth buffer: (pixel, z-depth, face index).
 
     dx: flat (H*W,) float32 normalised image x, (u - cx)/fx, of every pixel; dy_rows: (H,)
     float32 (v - cy)/fy of every row. Returns None when a
     vertex is nearer than min_z (the projection would wrap): the caller must ray cast instead.
-    zbuf is the flat (H*W,) depth found so far (inf: nothing).
+    inv_zbuf is the flat (H*W,) float32 1/depth found so far (0: nothing): comparing inverse
+    depths spares a division per rejected fragment.
     """
     R, t = camera_T_obj[:3, :3], camera_T_obj[:3, 3]
     vc = mesh.vertices @ R.T + t
@@ -118,7 +119,7 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, zbuf: np.ndarray
     a = A[p]
     c = B[p] * dy_rows[row] + C[p]
     q, pix = _runs(row * W + c0, n)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        zf = 1.0 / (a[q] * dx[pix] + c[q])
-    near = np.flatnonzero((zf < zbuf[pix]) & (zf > 0))
-    return pix[near], zf[near], hface[p[q[near]]]
+    iz = a[q] * dx[pix] + c[q]
+    with np.errstate(invalid="ignore"):
+        near = np.flatnonzero(iz > inv_zbuf[pix])  # NaN (degenerate face) is never nearer
+    return pix[near], 1.0 / iz[near], hface[p[q[near]]]

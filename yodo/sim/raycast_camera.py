@@ -102,6 +102,7 @@ class RaycastCamera(Camera):
         self._inv_norm = (1.0 / np.sqrt(dx * dx + dy * dy + 1.0)).astype(np.float32)
         self._actors: dict[str, _Actor] = {}
         self._static: _Buffers | None = None
+        self._static_inv_z: np.ndarray | None = None
         self._work = _Buffers(w * h, cfg.background_gray)
         self._slot = np.zeros(w * h, np.int64)  # scratch for picking one z-buffer winner
         self._rng = np.random.default_rng(cfg.seed)
@@ -235,7 +236,8 @@ class RaycastCamera(Camera):
         for k, (a, cTo) in enumerate(zip(actors, poses)):
             if not self._may_show(a, cTo, buf):
                 continue
-            res = rasterize(a.raster, cTo, self.intrinsics, buf.z, self._dx, self._dy_rows)
+            res = rasterize(a.raster, cTo, self.intrinsics, self._static_inv_z, self._dx,
+                            self._dy_rows)
             if res is None:
                 fallback.append(k)
             elif res[0].size:
@@ -271,6 +273,7 @@ class RaycastCamera(Camera):
         buf.load(self._static)
         if rebuilt:  # the frame that paid for the cache reports its rays
             buf.rays = self._static.rays
+            self._static_inv_z = (1.0 / self._static.z).astype(np.float32)  # inf -> 0
         dyn = [a for a in self._actors.values() if not a.static]
         poses = [inv @ a.pose for a in dyn]
         for k in self._rasterize(dyn, poses, buf):
