@@ -8,6 +8,9 @@
 - TGS solver with 20 position / 2 velocity iterations: stiff stacks (gear on shaft, battery
   against spring) converge without jitter.
 - friction 0.5 static/dynamic, restitution 0: plastic and metal parts, no bouncing.
+- PCM off: PhysX's persistent contact manifolds use margin-based GJK, which reported
+  millimetre-deep penetrations between a shaft's top edge and the thin convex parts around a
+  gear's hub and jammed the gear on a 0.1 mm shaft it fits; SAT contact generation does not.
 """
 
 from __future__ import annotations
