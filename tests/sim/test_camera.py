@@ -211,6 +211,23 @@ def test_rasteriser_matches_ray_caster_on_robot_link():
     assert np.abs(cast.depth - raster.depth)[same].max() < 2e-5
 
 
+def test_raster_has_no_cracks_between_thin_triangles():
+    # A disc of 720 slivers meeting at the centre: any crack along a shared edge shows up.
+    k, r = 720, 0.1
+    ang = np.linspace(0.0, 2 * np.pi, k, endpoint=False)
+    v = np.vstack([[0.0, 0.0, 0.0], np.stack([r * np.cos(ang), r * np.sin(ang), 0 * ang], 1)])
+    faces = [[0, 1 + i, 1 + (i + 1) % k] for i in range(k)]
+    cam = camera()
+    cam.add_actor("disc", trimesh.Trimesh(v, faces, process=False))
+    cam.set_pose("disc", pose((0.0, 0.0, 0.5), (0.0, 0.0, 0.1)))
+    f = cam.render()
+    assert f.meta["fragments"] > 0 and f.meta["rays_cast"] == 0
+    u, v = np.meshgrid(np.arange(160) - 79.5, np.arange(120) - 59.5)
+    rho = np.hypot(u, v) / 175.0 * 0.5  # radius on the disc plane, metres
+    assert (f.segmentation[rho < r - 0.004] == 1).all()  # 0.004 m ~ 1.4 px
+    assert (f.segmentation[rho > r + 0.004] == 0).all()
+
+
 def test_actor_straddling_the_camera_plane_falls_back_to_casting():
     cam = camera()
     cam.add_actor("floor", quad(3.0))  # dynamic, and it extends behind the camera

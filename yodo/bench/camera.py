@@ -151,17 +151,18 @@ def _one_core():
 def run(args: list[str]) -> dict:
     opts, cfg = _parse(list(args))
     cam, kuka, triangles = build_scene(cfg)
-    times, rays, frags, coverage = [], [], [], []
+    times, cpu, rays, frags, coverage = [], [], [], [], []
     with _one_core():
         for k in range(opts["warmup"] + opts["frames"]):
             _move(cam, kuka, k)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             frame = cam.render(timestamp_s=0.1 * k)
-            dt = time.perf_counter() - t0
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             if k == 0:
                 first = dt
             if k >= opts["warmup"]:
                 times.append(dt)
+                cpu.append(dc)
                 rays.append(frame.meta.get("rays_cast", 0))
                 frags.append(frame.meta.get("fragments", 0))
                 seg = frame.segmentation
@@ -178,6 +179,8 @@ def run(args: list[str]) -> dict:
         "ms_per_frame_min": round(float(ms.min()), 3),  # robust to a busy machine
         "ms_per_frame_p50": round(float(np.percentile(ms, 50)), 3),
         "ms_per_frame_p95": round(float(np.percentile(ms, 95)), 3),
+        # CPU time of all the process's threads: ~ms_per_frame shows nothing ran on a 2nd core.
+        "cpu_ms_per_frame": round(1e3 * float(np.mean(cpu)), 3),
         "ms_first_frame": round(1e3 * first, 3),
         "rays_per_frame": int(np.mean(rays)),
         "fragments_per_frame": int(np.mean(frags)),

@@ -17,6 +17,7 @@ import numpy as np
 import trimesh
 
 from yodo.errors import ConfigError, require
+from yodo.observation import Frame, Intrinsics  # noqa: F401  (re-exported: the camera's output types)
 
 
 @dataclass
@@ -84,44 +85,6 @@ def validate(cfg: CameraConfig, prefix: str = "camera") -> None:
     require(ld.shape == (3,) and np.all(np.isfinite(ld)) and np.linalg.norm(ld) > 0,
             key("light_direction"), "must be a non-zero 3-vector")
     require(isinstance(cfg.seed, int), key("seed"), f"must be an integer, got {cfg.seed!r}")
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    width: int
-    height: int
-
-    @property
-    def K(self) -> np.ndarray:
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
-    @classmethod
-    def from_config(cls, cfg: CameraConfig) -> "Intrinsics":
-        return cls(cfg.fx, cfg.fy, cfg.cx, cfg.cy, cfg.width, cfg.height)
-
-
-@dataclass
-class Frame:
-    """One camera frame.
-
-    gray: (H, W) uint8 intensity. depth: (H, W) float32 z-depth in metres, 0 = missing.
-    segmentation: (H, W) int32 actor id of the visible surface, 0 = background. It is ground
-    truth FOR LABELS AND SCORING ONLY: a real PhoXi gives no such image, so no perception or
-    tracking code may read it.
-    world_T_camera: 4x4, OpenCV camera frame (x right, y down, z forward).
-    """
-
-    gray: np.ndarray
-    depth: np.ndarray
-    segmentation: np.ndarray
-    intrinsics: Intrinsics
-    world_T_camera: np.ndarray
-    timestamp_s: float = 0.0
-    meta: dict = field(default_factory=dict)
 
 
 def sapien_pose_matrix(entity) -> np.ndarray:

@@ -21,9 +21,10 @@ import numpy as np
 
 @dataclass
 class RasterMesh:
-    vertices: np.ndarray  # (V, 3) float64, local frame
-    corners: tuple  # three (F,) int64 vertex index columns: 1-D gathers are fast, (F, 3) slow
-    normals: np.ndarray  # (F, 3) float64 unit face normals, local frame (zero if degenerate)
+    # Stored as rows ((3, V), (3, F)): numpy is fast on 1-D columns and slow on (N, 3) rows.
+    vertices: np.ndarray  # (3, V) float64, local frame
+    corners: tuple  # three (F,) int64 vertex index columns
+    normals: np.ndarray  # (3, F) float64 unit face normals, local frame (zero if degenerate)
     cull: bool  # back faces may be dropped: only for closed meshes with consistent winding
 
     @classmethod
@@ -36,7 +37,8 @@ class RasterMesh:
         cull = bool(mesh.is_watertight and mesh.is_winding_consistent)
         if cull and mesh.volume < 0:  # inside-out winding: flip so normals point out
             n = -n
-        return cls(v, tuple(np.ascontiguousarray(f[:, k]) for k in range(3)), n, cull)
+        corners = tuple(np.ascontiguousarray(f[:, k]) for k in range(3))
+        return cls(np.ascontiguousarray(v.T), corners, np.ascontiguousarray(n.T), cull)
 
 
 def _runs(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,23 +53,24 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, inv_zbuf: np.nda
               dx: np.ndarray, dy_rows: np.ndarray, min_z: float = 1e-3):
     """Candidate fragments of a mesh nearer than a depth buffer: (pixel, z-depth, face index).
 
-    dx: flat (H*W,) float32 normalised image x, (u - cx)/fx, of every pixel; dy_rows: (H,)
-    float32 (v - cy)/fy of every row. Returns None when a
-    vertex is nearer than min_z (the projection would wrap): the caller must ray cast instead.
-    inv_zbuf is the flat (H*W,) float32 1/depth found so far (0: nothing): comparing inverse
-    depths spares a division per rejected fragment.
+    inv_zbuf: flat (H*W,) float32 1/depth found so far (0: nothing); comparing inverse depths
+    spares a division per rejected fragment. dx: flat (H*W,) float32 (u - cx)/fx of every
+    pixel; dy_rows: (H,) float32 (v - cy)/fy of every row. Returns None when a vertex is nearer
+    than min_z (the projection would wrap): the caller must ray cast instead.
     """
     R, t = camera_T_obj[:3, :3], camera_T_obj[:3, 3]
-    vc = mesh.vertices @ R.T + t
-    z = vc[:, 2]
+    # Transforms written out per row: a BLAS matmul this size wakes OpenBLAS threads.
+    vx, vy, vz = mesh.vertices
+    x, y, z = (R[j, 0] * vx + R[j, 1] * vy + R[j, 2] * vz + t[j] for j in range(3))
     if z.min() < min_z:
         return None
     W, H = intr.width, intr.height
-    u = intr.fx * vc[:, 0] / z + intr.cx
-    v = intr.fy * vc[:, 1] / z + intr.cy
+    u = intr.fx * x / z + intr.cx
+    v = intr.fy * y / z + intr.cy
     i0, i1, i2 = mesh.corners
-    nc = mesh.normals @ R.T
-    d = nc[:, 0] * vc[i0, 0] + nc[:, 1] * vc[i0, 1] + nc[:, 2] * vc[i0, 2]  # plane nc.X = d
+    nx, ny, nz = mesh.normals
+    nc = [R[j, 0] * nx + R[j, 1] * ny + R[j, 2] * nz for j in range(3)]
+    d = nc[0] * x[i0] + nc[1] * y[i0] + nc[2] * z[i0]  # face plane: nc . X = d
     fi = None
     if mesh.cull:
         fi = np.flatnonzero(d < 0)
@@ -85,7 +88,7 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, inv_zbuf: np.nda
     sel = np.flatnonzero(on)
     if sel.size == 0:
         return np.empty(0, np.int64), np.empty(0, np.float32), np.empty(0, np.int64)
-    u0, u1, u2, v0, v1, v2 = (x[sel] for x in (u0, u1, u2, v0, v1, v2))
+    u0, u1, u2, v0, v1, v2 = (arr[sel] for arr in (u0, u1, u2, v0, v1, v2))
     face = sel if fi is None else fi[sel]
 
     def slope(ua, va, ub, vb):  # 0 for a horizontal edge: it is then only read at its own row
@@ -108,7 +111,7 @@ def rasterize(mesh: RasterMesh, camera_T_obj: np.ndarray, intr, inv_zbuf: np.nda
     # 1/z = A*dx + B*dy + C on the face plane, with (dx, dy) the normalised image coordinates.
     with np.errstate(divide="ignore", invalid="ignore"):  # d = 0: degenerate; NaN z is dropped
         inv_d = 1.0 / d[hface]
-        A, B, C = [(np.take(nc[:, k], hface) * inv_d).astype(np.float32) for k in range(3)]
+        A, B, C = [(np.take(nc[k], hface) * inv_d).astype(np.float32) for k in range(3)]
     # One (half-face, row) pair per covered row.
     p, row = _runs(start, count.astype(np.int64))
     y = row.astype(np.float64)

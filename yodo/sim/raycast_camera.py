@@ -1,14 +1,15 @@
 """CPU camera for machines without Vulkan: Open3D ray casting plus a numpy rasteriser.
 
 Speed on one core is the design driver. Open3D's RaycastingScene (Embree) costs ~150 ns per
-ray on a box and ~250-350 ns on a ~1.5k-triangle robot link, so a full 640x480 cast is ~50 ms
-and a moving arm covering 10% of the frame ~10 ms. Hence:
+ray on a box, ~250-350 ns on a ~1.5k-triangle robot link and ~800 ns on a gear of slivers, so a
+full 640x480 cast is ~50 ms and a moving arm covering 8% of the frame ~10 ms. Hence:
   * static actors (table, receptacle) are ray cast once per camera pose, each in its own
     RaycastingScene of its LOCAL mesh (rays go into the actor frame: rigid, so the hit parameter
     is unchanged, and with camera rays (x, y, 1) it is z-depth), only for the pixels inside the
     projection of its convex hull; the result is cached;
   * dynamic actors are rasterised every frame (`raster.py`), which gives the same pixels and
-    depths as casting (tested) at a fraction of the cost, then z-buffer merged over the cache;
+    depths as casting (tested) for ~20-40% less time on the bench cell, then z-buffer merged
+    over the cache;
   * a dynamic actor reaching behind the camera plane, where projection breaks, is ray cast.
 Gray shading, texture and all sensor noise are `sensor_noise`'s, shared with the SAPIEN backend.
 """
@@ -19,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-import trimesh
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from yodo.sim.camera import Camera, CameraConfig, Frame
@@ -192,25 +192,26 @@ class RaycastCamera(Camera):
         # A miss (inf) never wins; t ~ 0 is the camera centre lying on the surface itself.
         hit = np.flatnonzero((th < buf.z[idx]) & (th > 1e-6))
         if hit.size:
-            n = np.take(out["primitive_normals"].numpy(), hit, axis=0)
+            n = np.take(out["primitive_normals"].numpy(), hit, axis=0).T
             self._write(a, camera_T_obj, idx[hit], th[hit], n, buf)
 
     def _write(self, a: _Actor, camera_T_obj, idx, z, n_local, buf: _Buffers) -> None:
         """Shade the surface of actor a seen at flat pixels idx at z-depth z into buf.
 
-        n_local: (M, 3) unit normals in the actor frame.
+        n_local: (3, M) unit normals in the actor frame.
         """
         R = camera_T_obj[:3, :3].astype(np.float32)
         t_local = (camera_T_obj[:3, :3].T @ camera_T_obj[:3, 3]).astype(np.float32)
         z = z.astype(np.float32, copy=False)
-        # Everything as (3, M) rows. The camera-frame ray is (dx, dy, 1); shading is rotation
+        # Rows x, y, z of (3, M) data, written out: a BLAS matmul this size wakes OpenBLAS
+        # threads on other cores. The camera-frame ray is (dx, dy, 1); shading is rotation
         # invariant, so it runs in the actor frame with the ray and the light moved there.
-        d_local = R.T @ np.stack([self._dx[idx], self._dy[idx], np.ones_like(z)])
-        p_local = d_local * z
-        p_local -= t_local[:, None]
-        d_local *= self._inv_norm[idx]
+        dx, dy, inv_norm = self._dx[idx], self._dy[idx], self._inv_norm[idx]
+        d_local = [dx * R[0, j] + dy * R[1, j] + R[2, j] for j in range(3)]
+        p_local = [d * z - tj for d, tj in zip(d_local, t_local)]
+        d_local = [d * inv_norm for d in d_local]
         light = None if self._light_world is None else a.pose[:3, :3].T @ self._light_world
-        lam, cos_view = lambert(n_local.T.astype(np.float32), d_local, light)
+        lam, cos_view = lambert(n_local.astype(np.float32), d_local, light)
         buf.z[idx] = z
         buf.seg[idx] = a.actor_id
         buf.gray[idx] = shade(a.albedo, a.texture, p_local, lam, self.cfg)
@@ -257,7 +258,7 @@ class RaycastCamera(Camera):
             for (k, *_), w in zip(frags, np.split(win, np.searchsorted(win, ends[:-1]))):
                 if w.size:
                     a = actors[k]
-                    self._write(a, poses[k], pix[w], z[w], np.take(a.raster.normals, face[w], 0),
+                    self._write(a, poses[k], pix[w], z[w], np.take(a.raster.normals, face[w], 1),
                                 buf)
         return fallback
 

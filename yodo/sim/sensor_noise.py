@@ -57,11 +57,11 @@ class Texture:
         k = (2.0 * np.pi / wavelength)[:, None] * dirs
         return cls(k.astype(np.float32), rng.uniform(0, 2 * np.pi, 4).astype(np.float32))
 
-    def __call__(self, p_local: np.ndarray) -> np.ndarray:
-        """Texture value in [-1, 1] at local points given as (3, M) rows x, y, z."""
-        s = self.k @ p_local.astype(np.float32, copy=False)
-        s += self.phase[:, None]
-        np.sin(s, out=s)
+    def __call__(self, p_local) -> np.ndarray:
+        """Texture value in [-1, 1] at local points given as rows x, y, z ((3, M) or 3 arrays)."""
+        x, y, z = (np.asarray(c, np.float32) for c in p_local)
+        # Written out, not k @ p: a BLAS matmul this size wakes OpenBLAS threads on other cores.
+        s = [np.sin(x * k[0] + y * k[1] + z * k[2] + ph) for k, ph in zip(self.k, self.phase)]
         return 0.5 * s[0] * s[1] + 0.25 * (s[2] + s[3])
 
 
@@ -98,12 +98,13 @@ def measurable(z, cos_view, cfg) -> np.ndarray:
 class NoiseBank:
     """Precomputed standard normals and uniforms, read at a random offset for each frame.
 
-    Drawing fresh noise for 2 x 300k pixels costs ~8 ms a frame, nearly half the frame budget. A
-    bank of `frames` frames' worth read at a seeded random offset costs ~nothing: each pixel's
-    noise is still i.i.d. within a frame, and consecutive frames read different (at worst
-    shifted) stretches. The shift is the documented price; at sigma of a few gray levels a
-    tracker cannot lock onto it. Everything is drawn from the camera's seeded Generator, so
-    frames are a deterministic function of the seed and the call sequence.
+    A frame needs two fresh normal draws (depth, gray) and one uniform draw (dropout) over 300k
+    pixels: ~14 ms on one core, most of the frame budget. A bank of `frames` frames' worth
+    (~10 MB at 640x480) read at a seeded random offset costs ~nothing: each pixel's noise is
+    still i.i.d. within a frame, and consecutive frames read different (at worst shifted)
+    stretches. The shift is the documented price; at sigma of a few gray levels a tracker cannot
+    lock onto it. Everything is drawn from the camera's seeded Generator, so frames are a
+    deterministic function of the seed and the call sequence.
     """
 
     def __init__(self, n: int, rng: np.random.Generator, frames: int = 4):
