@@ -26,6 +26,12 @@ STAGES: dict[str, Stage] = {
         Stage("assets", "build a category's meshes, convex collision parts and receptacles",
               "assets", "yodo.assets.config:AssetsConfig", "yodo.assets.build:run_stage",
               "yodo.assets.config:validate"),
+        Stage("datagen", "synthetic NUNOCS samples: scaled training objects dropped in SAPIEN, seen by the camera",
+              "datagen", "yodo.datagen.config:DatagenConfig", "yodo.datagen.stage:run_stage",
+              "yodo.datagen.config:validate"),
+        Stage("train-nunocs", "train a category's NUNOCS Net on its datagen shards (model.pt, train_log.json)",
+              "train_nunocs", "yodo.nunocs.configuration_nunocs:TrainNunocsConfig", "yodo.nunocs.train:run_stage",
+              "yodo.nunocs.configuration_nunocs:validate"),
     ]
 }
 

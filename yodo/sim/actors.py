@@ -57,6 +57,21 @@ def convex_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMaterial, *
     return shape
 
 
+def hull_proxy_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMaterial, *,
+                     density: float) -> sapien.physx.PhysxCollisionShapeConvexMesh:
+    """One convex hull as the collision shape: exact for resting on a plane (data generation).
+
+    PhysX caps a hull at 255 vertices and may shave a few microns off a dense one; a resting pose
+    on a table does not notice.
+    """
+    hull = trimesh.convex.convex_hull(np.asarray(vertices_m, dtype=np.float64))
+    shape = sapien.physx.PhysxCollisionShapeConvexMesh(
+        vertices=(hull.vertices * COOK_SCALE).astype(np.float32),
+        scale=np.full(3, 1.0 / COOK_SCALE, dtype=np.float32), material=material)
+    shape.set_density(density)
+    return shape
+
+
 def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, body_type: str = "dynamic",
                 density: float = 1200.0, name: str | None = None, pose: sapien.Pose | None = None,
                 material: sapien.physx.PhysxMaterial | None = None) -> sapien.Entity:

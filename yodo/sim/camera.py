@@ -143,6 +143,13 @@ class Camera(ABC):
         self._ids[name] = int(actor_id)
         return int(actor_id)
 
+    def remove_actor(self, name: str) -> None:
+        """Forget an actor, so one camera can serve a stream of scenes (data generation)."""
+        if name not in self._ids:
+            raise KeyError(f"unknown actor {name!r}")
+        self._remove_actor(name)
+        del self._ids[name]
+
     def actor_ids(self) -> dict[str, int]:
         return dict(self._ids)
 
@@ -159,6 +166,14 @@ class Camera(ABC):
         """Copy the current pose of each SAPIEN entity into the actor of the same name."""
         for name, entity in entities.items():
             self.set_pose(name, sapien_pose_matrix(entity))
+
+    def reseed(self, seed) -> None:
+        """Restart the per-frame noise draws from ``seed`` (an int or a sequence of ints).
+
+        Frames are a function of the seed and the call sequence; reseeding before each frame
+        of a data set makes a frame depend only on its own seed, whichever worker renders it.
+        """
+        self._reseed(np.random.default_rng(seed))
 
     # -- frames -------------------------------------------------------------------------------
     def render(self, timestamp_s: float = 0.0) -> Frame:
@@ -180,6 +195,13 @@ class Camera(ABC):
 
     @abstractmethod
     def _set_pose(self, name: str, world_T_object: np.ndarray) -> None: ...
+
+    @abstractmethod
+    def _remove_actor(self, name: str) -> None: ...
+
+    def _reseed(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._bank.rng = rng
 
     def _camera_moved(self) -> None:
         pass

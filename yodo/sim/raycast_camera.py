@@ -128,6 +128,10 @@ class RaycastCamera(Camera):
         if a.static:
             self._static = None
 
+    def _remove_actor(self, name):
+        if self._actors.pop(name).static:
+            self._static = None
+
     def _camera_moved(self):
         self._static = None
 

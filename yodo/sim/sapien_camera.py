@@ -89,6 +89,12 @@ class SapienCamera(Camera):
         albedo, tex, _, actor_id = self._info[name]
         self._info[name] = (albedo, tex, world_T_object, actor_id)
 
+    def _remove_actor(self, name):
+        entity = self._entities.pop(name)
+        self._by_scene_id.pop(int(entity.per_scene_id), None)
+        self._info.pop(name)
+        self._scene.remove_entity(entity)
+
     def _camera_moved(self):
         T = (self.world_T_camera @ CV_T_SAPIEN).astype(np.float32)
         self._mount.set_pose(self._sapien.Pose(T))

@@ -1,0 +1,16 @@
+# `yodo datagen category=<gear|battery>`: synthetic NUNOCS samples (paper appendix).
+defaults:
+  - datagen_schema
+  - category: gear
+  - _self_
+
+assets_dir: results/assets/${category.name}
+out_dir: results/nunocs/${category.name}/data_${split}
+
+hydra:
+  run:
+    dir: ${out_dir}/.hydra_run
+  output_subdir: config
+  job:
+    name: datagen
+    chdir: false

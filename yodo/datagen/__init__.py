@@ -1,0 +1,1 @@
+"""Synthetic NUNOCS training data: objects dropped in SAPIEN, seen by the project's camera."""
