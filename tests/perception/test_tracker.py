@@ -1,0 +1,137 @@
+"""The model-free tracker on short rendered sequences, lost tracks, bad input, the thread."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from yodo.bench.tracker import load_specs, make_sequence, pose_errors, track_sequence
+from yodo.errors import ConfigError
+from yodo.observation import Frame
+from yodo.perception.cloud import PerceptionError
+from yodo.perception.tracker import (ThreadedTracker, Tracker, TrackerConfig, TrackerError,
+                                     validate)
+
+
+@pytest.fixture(scope="module")
+def specs(built_assets, tmp_path_factory):
+    root = tmp_path_factory.mktemp("tracker_assets")
+    for category, (path, _) in built_assets.items():
+        (root / category).symlink_to(path)
+    return {s.name: s for s in load_specs(root)}
+
+
+@pytest.fixture(scope="module")
+def carry(specs):
+    spec = specs["gear2"]
+    frames, gt, bg, oid = make_sequence(spec, "carry", 60, seed=11)
+    return spec, frames, gt, bg, oid
+
+
+def _all_finite(res):
+    return np.isfinite(res.pose).all() and np.isfinite(res.confidence)
+
+
+def test_short_sequence_stays_within_bounds(carry):
+    spec, frames, gt, bg, oid = carry
+    err, _, lost, results = track_sequence(frames, gt, bg, oid, spec.bounds)
+    assert not lost.any()
+    assert err[:, 0].mean() < 2.0 and err[:, 0].max() < 5.0  # mm
+    assert err[:, 1].mean() < 2.0 and err[:, 1].max() < 5.0  # deg, modulo the z symmetry
+    assert min(r.confidence for r in results) > 0.3
+    assert all(_all_finite(r) for r in results)
+
+
+def test_cell_insertion_sequence(specs):
+    spec = specs["battery4"]
+    frames, gt, bg, oid = make_sequence(spec, "insert", 40, seed=12)
+    err, _, lost, _ = track_sequence(frames, gt, bg, oid, spec.bounds)
+    assert not lost.any()
+    assert err[:, 0].mean() < 2.0 and err[:, 1].mean() < 2.0
+
+
+def _started(carry, **kw):
+    spec, frames, gt, bg, oid = carry
+    tr = Tracker(TrackerConfig(**kw), background_depth=bg)
+    tr.start(frames[0], frames[0].segmentation == oid, gt[0], bounds=spec.bounds)
+    return tr
+
+
+def _shifted(frame, dx):
+    """The same frame with the object's world moved: the camera moved by -dx instead."""
+    T = frame.world_T_camera.copy()
+    T[:3, 3] -= dx
+    return Frame(frame.gray, frame.depth, frame.segmentation, frame.intrinsics, T,
+                 frame.timestamp_s)
+
+
+def test_lost_when_the_object_leaves_the_view(carry):
+    spec, frames, gt, bg, oid = carry
+    tr = _started(carry)
+    res = tr.step(_shifted(frames[1], np.array([0.0, 0.0, 5.0])))  # object far behind camera
+    assert res.lost and res.confidence == 0.0 and "view" in res.reason
+    assert _all_finite(res)
+    res = tr.step(frames[2])  # lost is sticky until start() again
+    assert res.lost
+    tr.start(frames[2], frames[2].segmentation == oid, gt[2], bounds=spec.bounds)
+    assert not tr.step(frames[3]).lost
+
+
+def test_lost_on_empty_mask_and_missing_depth(carry):
+    spec, frames, gt, bg, oid = carry
+    tr = _started(carry)
+    res = tr.step(frames[1], mask=np.zeros(frames[1].depth.shape, bool))
+    assert res.lost and _all_finite(res) and res.points == 0
+    tr = _started(carry)
+    f = frames[1]
+    for depth in (np.zeros_like(f.depth), np.full_like(f.depth, np.nan)):
+        tr = _started(carry)
+        res = tr.step(Frame(f.gray, depth, f.segmentation, f.intrinsics, f.world_T_camera))
+        assert res.lost and _all_finite(res)
+
+
+def test_bad_start_is_a_clear_error(carry):
+    spec, frames, gt, bg, oid = carry
+    tr = Tracker(background_depth=bg)
+    with pytest.raises(TrackerError):
+        tr.step(frames[0])
+    with pytest.raises(PerceptionError):
+        tr.start(frames[0], np.zeros(frames[0].depth.shape, bool), gt[0])
+    f = frames[0]
+    with pytest.raises(PerceptionError):
+        tr.start(Frame(f.gray, np.zeros_like(f.depth), f.segmentation, f.intrinsics,
+                       f.world_T_camera), f.segmentation == oid, gt[0])
+    with pytest.raises(PerceptionError):
+        tr.start(f, f.segmentation == oid, np.full((4, 4), np.nan))
+    with pytest.raises(ConfigError, match="lost_fitness"):
+        validate(TrackerConfig(lost_fitness=1.5))
+
+
+def test_keyframes_join_by_view_angle_up_to_the_cap(carry):
+    spec, frames, gt, bg, oid = carry
+    tr = _started(carry, keyframe_capacity=3)
+    for f in frames[1:]:
+        tr.step(f)
+    pool = tr.keyframes
+    assert 2 <= len(pool) <= 3
+    assert pool.keyframes[0].frame_index == 0  # the anchor is never evicted
+    R = [k.camera_R_object for k in pool.keyframes]
+    from yodo.perception.keyframes import view_angle_deg
+    assert all(view_angle_deg(R[i], R[j]) >= 10.0 - 1e-6
+               for i in range(len(R)) for j in range(i))
+
+
+def test_threaded_tracker_matches_synchronous(carry):
+    spec, frames, gt, bg, oid = carry
+    sync = _started(carry)
+    expected = [sync.step(f).pose for f in frames[1:12]]
+    with ThreadedTracker(Tracker(background_depth=bg)) as threaded:
+        threaded.start(frames[0], frames[0].segmentation == oid, gt[0], bounds=spec.bounds)
+        for f, T in zip(frames[1:12], expected):
+            threaded.submit(f)
+            res = threaded.wait()
+            assert np.allclose(res.pose, T, atol=1e-9)
+        assert threaded.latest().timestamp_s == frames[11].timestamp_s
+        assert threaded.processed == 11
+    err = pose_errors(threaded.latest().pose, gt[11])
+    assert err[0] < 3.0

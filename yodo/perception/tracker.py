@@ -1,0 +1,528 @@
+"""Model-free 6-DoF object tracking on gray + depth frames (paper Sec. IV-B, after BundleTrack).
+
+The tracker never sees the object's model. It starts from a mask and an initial pose (in the
+method, NUNOCS's; in tests and the bench, ground truth) and then, every frame:
+
+1. predicts the pose by constant velocity;
+2. tracks gray-image corners of the previous frame's object pixels into this frame (pyramidal
+   Lucas-Kanade, seeded with the predicted motion so an abrupt push stays inside the search
+   window), lifts both ends to 3D with depth and fits the motion by RANSAC + Kabsch.
+   Corners, not ORB/SIFT descriptors: the objects are 20-60 px wide with smooth albedo, where
+   descriptor detectors find few repeatable keypoints but sub-pixel corner tracking works;
+3. segments the object itself: depth pixels inside the projection of its box at the feature
+   pose, not matching the reference background depth, inside the object-frame box (+ margin)
+   (and inside the caller's mask, if one is given). The box is the category-level bounding box
+   (NUNOCS gives it with the 9D pose) or, without one, the initial cloud's, padded;
+4. refines by point-to-plane ICP (Open3D, Tukey-robust, coarse to fine) of the segmented cloud
+   against a model-free local model: the previous frame's cloud and the clouds of the nearest
+   keyframes, all in the object frame;
+5. adds a keyframe when the view is >= 10 deg from every keyframe (pool of 15, `keyframes.py`),
+   whose pose-graph optimisation corrects the current pose.
+
+It reports a confidence (ICP inlier fraction x visible-points ratio) and flags the track lost,
+without raising, when the object leaves the view, no points are found, or the fit stays poor.
+Lost is sticky: `start()` again to re-initialise. Frame.segmentation is never read.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import open3d as o3d
+
+from yodo.errors import YodoError, require
+from yodo.observation import Frame, Intrinsics
+from yodo.perception.cloud import (PerceptionError, backproject, check_depth, estimate_normals,
+                                   invert, o3d_cloud, project, ransac_kabsch, roi_pixels,
+                                   transform, voxel_indices)
+from yodo.perception.keyframes import KeyframePool
+
+reg = o3d.pipelines.registration
+
+
+@dataclass
+class TrackerConfig:
+    voxel_m: float = 0.0015  # ICP clouds are thinned to one point per voxel
+    max_points: int = 900  # then subsampled to at most this many
+    normal_radius_m: float = 0.004
+    icp_distances_m: tuple[float, ...] = (0.004, 0.0015)  # coarse to fine
+    recovery_distance_m: float = 0.015  # a first, coarser ICP stage when features failed
+    icp_iterations: int = 12
+    tukey_k_m: float = 0.002
+    box_margin_m: float = 0.003  # gating margin around the object-frame box, for the fit
+    # The model (previous cloud, keyframes, corners) takes only points this close to the box at
+    # the fitted pose: a hand pressed against the object stays out of what is tracked.
+    model_margin_m: float = 0.0015
+    recovery_margin_m: float = 0.012
+    unknown_box_pad_m: float = 0.008  # pad of a box estimated from the initial cloud
+    # "cylinder": gate by the elliptic cylinder inscribed in the box about the object's z axis,
+    # for categories known to be rotationally symmetric about z (gears, cells: NUNOCS's
+    # symmetry); it keeps out a hand or finger touching the object that a box's corners let in.
+    gate: str = "cylinder"
+    roi_margin_px: int = 12
+    max_corners: int = 120
+    corner_quality: float = 0.005
+    corner_min_distance_px: int = 3
+    lk_window_px: int = 21
+    lk_levels: int = 4
+    ransac_threshold_m: float = 0.003
+    ransac_iterations: int = 150
+    min_feature_inliers: int = 8
+    keyframe_angle_deg: float = 10.0
+    keyframe_capacity: int = 15
+    keyframe_min_confidence: float = 0.6
+    model_keyframes: int = 2
+    background_tol_m: float = 0.003
+    background_tol_rel: float = 0.005
+    min_points: int = 30
+    lost_fitness: float = 0.3
+    lost_patience: int = 3  # consecutive poor frames before the track is lost
+    seed: int = 0
+
+
+def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
+    k = lambda name: f"{prefix}.{name}" if prefix else name  # noqa: E731
+    for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
+                 "ransac_threshold_m", "keyframe_angle_deg"):
+        v = getattr(cfg, name)
+        require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
+    for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
+                 "background_tol_rel"):
+        v = getattr(cfg, name)
+        require(math.isfinite(v) and v >= 0, k(name), f"must be >= 0, got {v!r}")
+    require(len(cfg.icp_distances_m) > 0 and all(d > 0 for d in cfg.icp_distances_m),
+            k("icp_distances_m"), "needs at least one positive distance")
+    for name in ("max_points", "icp_iterations", "max_corners", "lk_window_px", "lk_levels",
+                 "ransac_iterations", "min_feature_inliers", "keyframe_capacity",
+                 "model_keyframes", "min_points", "lost_patience", "corner_min_distance_px"):
+        v = getattr(cfg, name)
+        require(isinstance(v, int) and v > 0, k(name), f"must be a positive integer, got {v!r}")
+    require(cfg.keyframe_capacity >= 2, k("keyframe_capacity"), "must be >= 2")
+    require(cfg.gate in ("box", "cylinder"), k("gate"), f"must be 'box' or 'cylinder', got "
+                                                         f"{cfg.gate!r}")
+    require(cfg.roi_margin_px >= 0, k("roi_margin_px"), "must be >= 0")
+    for name in ("corner_quality", "keyframe_min_confidence", "lost_fitness"):
+        v = getattr(cfg, name)
+        require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
+
+
+class TrackerError(YodoError):
+    """Misuse of the tracker (stepping before start); bad frames give lost tracks instead."""
+
+
+@dataclass
+class TrackResult:
+    pose: np.ndarray  # world_T_object, 4x4
+    confidence: float  # in [0, 1]
+    lost: bool
+    timestamp_s: float = 0.0
+    points: int = 0  # segmented object points used
+    feature_inliers: int = 0
+    reason: str = ""  # why the track is lost or the frame poor, else ""
+    mask: np.ndarray | None = field(default=None, repr=False)  # flat pixel indices used
+
+
+def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])])
+
+
+class Tracker:
+    """Synchronous tracker: `start()` once, then `step(frame)` per frame."""
+
+    def __init__(self, cfg: TrackerConfig | None = None, *, background_depth=None):
+        self.cfg = cfg or TrackerConfig()
+        validate(self.cfg)
+        self.background_depth = None if background_depth is None else np.asarray(
+            background_depth, np.float32)
+        self._started = False
+        self._rng = np.random.default_rng(self.cfg.seed)
+        self._icp_fine = reg.TransformationEstimationPointToPlane(
+            reg.TukeyLoss(k=self.cfg.tukey_k_m))
+
+    # -- public ---------------------------------------------------------------------------------
+    @property
+    def started(self) -> bool:
+        return self._started
+
+    @property
+    def keyframes(self) -> KeyframePool:
+        return self._pool
+
+    def start(self, frame: Frame, mask, world_T_object, *, bounds=None) -> TrackResult:
+        """Initialise on frame from the object's mask ((H, W) bool) and pose (4x4).
+
+        bounds: ((3,), (3,)) object-frame box lo, hi (e.g. NUNOCS's category-level box), or None
+        to take the initial cloud's box padded by unknown_box_pad_m. Raises PerceptionError when
+        the mask leaves no object points: there is nothing to track.
+        """
+        cfg = self.cfg
+        K = frame.intrinsics
+        depth = check_depth(frame.depth, K)
+        m = np.asarray(mask, bool)
+        if m.shape != (K.height, K.width):
+            raise PerceptionError(f"mask shape {m.shape} does not match the image "
+                                  f"({K.height}, {K.width})")
+        pts_cam, pix = backproject(depth, K, np.flatnonzero(m.reshape(-1)))
+        if len(pts_cam) < cfg.min_points:
+            raise PerceptionError(f"the initial mask holds {len(pts_cam)} points with depth; "
+                                  f"tracking needs at least {cfg.min_points}")
+        world_T_object = np.asarray(world_T_object, np.float64)
+        if world_T_object.shape != (4, 4) or not np.isfinite(world_T_object).all():
+            raise PerceptionError("initial pose must be a finite 4x4 matrix")
+        cam_T_obj = invert(frame.world_T_camera) @ world_T_object
+        pts_obj = transform(invert(cam_T_obj), pts_cam)
+        if bounds is None:
+            lo, hi = pts_obj.min(0) - cfg.unknown_box_pad_m, pts_obj.max(0) + cfg.unknown_box_pad_m
+        else:
+            lo, hi = (np.asarray(b, np.float64).reshape(3) for b in bounds)
+        self._lo, self._hi = lo, hi
+        self._pool = KeyframePool(min_angle_deg=cfg.keyframe_angle_deg,
+                                  capacity=cfg.keyframe_capacity,
+                                  icp_distance_m=cfg.icp_distances_m[-1] * 2)
+        self._pose = world_T_object.copy()
+        self._velocity = np.eye(4)
+        self._index = 0
+        self._poor = 0
+        self._lost, self._reason = False, ""
+        self._started = True
+        pts_cam, pix = self._thin(pts_cam, pix)
+        self._ref_points = len(pts_cam)
+        self._remember(frame, depth, pts_cam, pix, cam_T_obj, confidence=1.0)
+        return self._result(frame, 1.0, len(pts_cam), 0, pix)
+
+    def step(self, frame: Frame, mask=None) -> TrackResult:
+        """Track into the next frame. mask: optional (H, W) bool the object must lie in."""
+        if not self._started:
+            raise TrackerError("step() before start()")
+        if self._lost:
+            return self._result(frame, 0.0, 0, 0, None)
+        cfg = self.cfg
+        self._index += 1
+        K = frame.intrinsics
+        try:
+            depth = check_depth(frame.depth, K)
+        except PerceptionError as e:
+            return self._lose(frame, str(e))
+        cam_T_world = invert(np.asarray(frame.world_T_camera, np.float64))
+        cam_T_pred = cam_T_world @ self._velocity @ self._pose
+        roi = self._roi(K, cam_T_pred, cfg.recovery_margin_m)
+        if roi is None:
+            return self._lose(frame, "object outside the view")
+        cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
+        recovering = inliers < cfg.min_feature_inliers
+        margin = cfg.recovery_margin_m if recovering else cfg.box_margin_m
+        roi = self._roi(K, cam_T_feat, margin)
+        if roi is None:
+            return self._lose(frame, "object outside the view")
+        pts_cam, pix = self._segment(depth, K, cam_T_feat, roi, margin, mask)
+        if len(pts_cam) < cfg.min_points:
+            return self._lose(frame, f"only {len(pts_cam)} object points in view")
+        cam_T_obj, fitness, fit = self._icp(pts_cam, cam_T_feat, recovering)
+        fit_pix = pix[fit]
+        if recovering:  # the coarse gate let in whatever was near: re-gate at the fit
+            pts_cam, pix = self._segment(depth, K, cam_T_obj, roi, cfg.box_margin_m, mask)
+            if len(pts_cam) < cfg.min_points:
+                return self._lose(frame, f"only {len(pts_cam)} object points in view")
+            fit_pix = pix
+        visible = min(1.0, len(pts_cam) / (0.5 * self._ref_points))
+        confidence = float(np.clip(fitness * visible, 0.0, 1.0))
+        if fitness < cfg.lost_fitness:
+            self._poor += 1
+            if self._poor >= cfg.lost_patience:
+                return self._lose(frame, f"poor fit for {self._poor} frames "
+                                         f"(inlier fraction {fitness:.2f})")
+            # Keep the last pose, not a bad fit; coast without velocity.
+            self._velocity = np.eye(4)
+            return self._result(frame, confidence, len(pts_cam), inliers, pix,
+                                reason="poor fit")
+        self._poor = 0
+        world_T_obj = invert(cam_T_world) @ cam_T_obj
+        self._velocity = world_T_obj @ invert(self._pose)
+        self._pose = world_T_obj
+        self._remember(frame, depth, pts_cam, pix, cam_T_obj, confidence, fit_pix)
+        return self._result(frame, confidence, len(pts_cam), inliers, pix)
+
+    # -- steps ----------------------------------------------------------------------------------
+    def _lose(self, frame: Frame, reason: str) -> TrackResult:
+        self._lost, self._reason = True, reason
+        return self._result(frame, 0.0, 0, 0, None)
+
+    def _result(self, frame, confidence, points, inliers, pix, reason="") -> TrackResult:
+        return TrackResult(self._pose.copy(), float(confidence), self._lost,
+                           float(frame.timestamp_s), int(points), int(inliers),
+                           self._reason if self._lost else reason, pix)
+
+    def _roi(self, K: Intrinsics, cam_T_obj: np.ndarray, margin: float):
+        """Pixel rectangle (u0, v0, u1, v1) of the padded box, or None if out of view."""
+        c = transform(cam_T_obj, _box_corners(self._lo - margin, self._hi + margin))
+        if c[:, 2].max() <= 0.05:
+            return None
+        c = c[c[:, 2] > 0.05]
+        uv = project(c, K)
+        p = self.cfg.roi_margin_px
+        u0, v0 = np.floor(uv.min(0)).astype(int) - p
+        u1, v1 = np.ceil(uv.max(0)).astype(int) + p
+        # Out of view when the box's own projection (without the pad) misses the image.
+        if u1 - p < 0 or v1 - p < 0 or u0 + p > K.width - 1 or v0 + p > K.height - 1:
+            return None
+        centre = transform(cam_T_obj, ((self._lo + self._hi) / 2)[None])[0]
+        cu, cv = project(centre[None], K)[0] if centre[2] > 0 else (-1.0, -1.0)
+        if not (0 <= cu <= K.width - 1 and 0 <= cv <= K.height - 1):
+            return None  # the object's centre has left the image: it is leaving the view
+        return (max(u0, 0), max(v0, 0), min(u1, K.width - 1), min(v1, K.height - 1))
+
+    def _features(self, gray, depth, K, cam_T_pred, roi):
+        """Feature-tracked motion: (camera_T_object, inlier count); the prediction on failure."""
+        cfg = self.cfg
+        if self._corners is None or len(self._corners[0]) < cfg.min_feature_inliers:
+            return cam_T_pred, 0
+        prev_uv, X_obj = self._corners
+        guess = project(transform(cam_T_pred, X_obj), K)
+        # One crop holding both the previous corners and the predicted ones: small pyramids.
+        pad = cfg.lk_window_px * (2 ** cfg.lk_levels)
+        lo = np.minimum(prev_uv.min(0), guess.min(0)) - pad
+        hi = np.maximum(prev_uv.max(0), guess.max(0)) + pad
+        u0, v0 = int(max(0, min(lo[0], roi[0]))), int(max(0, min(lo[1], roi[1])))
+        u1 = int(min(K.width - 1, max(hi[0], roi[2])))
+        v1 = int(min(K.height - 1, max(hi[1], roi[3])))
+        off = np.array([u0, v0], np.float32)
+        prev = self._gray[v0:v1 + 1, u0:u1 + 1]
+        cur = np.asarray(gray, np.uint8)[v0:v1 + 1, u0:u1 + 1]
+        p0 = (prev_uv - off).astype(np.float32).reshape(-1, 1, 2)
+        p1 = (guess - off).astype(np.float32).reshape(-1, 1, 2)
+        p1, status, _ = cv2.calcOpticalFlowPyrLK(
+            prev, cur, p0, p1, winSize=(cfg.lk_window_px, cfg.lk_window_px),
+            maxLevel=cfg.lk_levels, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+            criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 20, 0.03))
+        uv = p1.reshape(-1, 2) + off
+        ok = status.reshape(-1).astype(bool)
+        ok &= (uv[:, 0] >= 0) & (uv[:, 0] <= K.width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= K.height - 1)
+        if ok.sum() < cfg.min_feature_inliers:
+            return cam_T_pred, 0
+        uv, X = uv[ok], X_obj[ok]
+        ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+        z = depth[vi, ui].astype(np.float64)
+        has = z > 0
+        if has.sum() < cfg.min_feature_inliers:
+            return cam_T_pred, 0
+        uv, X, z = uv[has], X[has], z[has]
+        Y = np.stack([(uv[:, 0] - K.cx) / K.fx * z, (uv[:, 1] - K.cy) / K.fy * z, z], 1)
+        T, inl = ransac_kabsch(X, Y, threshold_m=cfg.ransac_threshold_m,
+                               iterations=cfg.ransac_iterations, rng=self._rng,
+                               min_inliers=cfg.min_feature_inliers)
+        if T is None:
+            return cam_T_pred, 0
+        return T, int(inl.sum())
+
+    def _segment(self, depth, K, cam_T_obj, roi, margin, mask):
+        """The object's own points: in the box's projection, off the background, in the box."""
+        cfg = self.cfg
+        pix = roi_pixels(K, *roi)
+        if mask is not None:
+            m = np.asarray(mask, bool).reshape(-1)
+            if m.size != K.width * K.height:
+                raise PerceptionError(f"mask has {m.size} pixels, the image "
+                                      f"{K.width * K.height}")
+            pix = pix[m[pix]]
+        if self.background_depth is not None:
+            ref = self.background_depth.reshape(-1)[pix]
+            d = depth.reshape(-1)[pix]
+            bg = (ref > 0) & (np.abs(d - ref) < cfg.background_tol_m + cfg.background_tol_rel * ref)
+            pix = pix[~bg]
+        pts, pix = backproject(depth, K, pix)
+        local = transform(invert(cam_T_obj), pts)
+        inside = self._inside(local, margin)
+        return self._thin(pts[inside], pix[inside])
+
+    def _inside(self, local: np.ndarray, margin: float) -> np.ndarray:
+        inside = np.all((local >= self._lo - margin) & (local <= self._hi + margin), axis=1)
+        if self.cfg.gate == "cylinder":
+            c = (self._lo[:2] + self._hi[:2]) / 2
+            r = (self._hi[:2] - self._lo[:2]) / 2 + margin
+            inside &= np.sum(np.square((local[:, :2] - c) / r), axis=1) <= 1.0
+        return inside
+
+    def _thin(self, pts, pix):
+        cfg = self.cfg
+        keep = voxel_indices(pts, cfg.voxel_m)
+        if keep.size > cfg.max_points:
+            keep = np.sort(self._rng.choice(keep, cfg.max_points, replace=False))
+        return pts[keep], pix[keep]
+
+    def _model(self, cam_T_obj):
+        """The local model, object frame: the previous frame plus the nearest keyframes."""
+        parts = [(self._prev_points, self._prev_normals)]
+        for kf in self._pool.nearest(cam_T_obj[:3, :3], self.cfg.model_keyframes):
+            parts.append((kf.points, kf.normals))
+        return o3d_cloud(np.concatenate([p for p, _ in parts]),
+                         np.concatenate([n for _, n in parts]))
+
+    def _icp(self, pts_cam, cam_T_init, recovering):
+        cfg = self.cfg
+        src = o3d_cloud(transform(invert(cam_T_init), pts_cam))
+        target = self._model(cam_T_init)
+        C = np.eye(4)
+        stages = ((cfg.recovery_distance_m,) if recovering else ()) + tuple(cfg.icp_distances_m)
+        criteria = reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations)
+        res = None
+        for d in stages:
+            # Tukey's k tracks the stage: a coarse stage must not zero out its own residuals.
+            est = self._icp_fine if d <= 2 * cfg.tukey_k_m else \
+                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=d / 2))
+            res = reg.registration_icp(src, target, d, C, est, criteria)
+            C = np.asarray(res.transformation)
+        inliers = np.asarray(res.correspondence_set)[:, 0] if res.fitness > 0 else \
+            np.empty(0, np.int64)
+        return cam_T_init @ invert(C), float(res.fitness), inliers
+
+    def _remember(self, frame, depth, pts_cam, pix, cam_T_obj, confidence, fit_pix=None):
+        """Keep this frame as the previous one; make it a keyframe if its view is new.
+
+        fit_pix: the pixels whose points the fit explained; corners come only from those, so a
+        hand or finger next to the object, moving its own way, never lends the flow a corner.
+        """
+        cfg = self.cfg
+        K = frame.intrinsics
+        obj_T_cam = invert(cam_T_obj)
+        strict = self._inside(transform(obj_T_cam, pts_cam), cfg.model_margin_m)
+        if strict.sum() >= cfg.min_points:
+            if fit_pix is not None:
+                fit_pix = np.setdiff1d(fit_pix, pix[~strict], assume_unique=True)
+            pts_cam, pix = pts_cam[strict], pix[strict]
+        normals_cam = estimate_normals(pts_cam, cfg.normal_radius_m, towards=np.zeros(3))
+        self._prev_points = transform(obj_T_cam, pts_cam)
+        self._prev_normals = normals_cam @ obj_T_cam[:3, :3].T
+        if self._pool.wants(cam_T_obj[:3, :3]) and confidence >= cfg.keyframe_min_confidence:
+            A = self._pool.add(self._index, cam_T_obj[:3, :3], self._prev_points,
+                               self._prev_normals)
+            if not np.allclose(A, np.eye(4)):
+                # This frame's cloud is the new keyframe's raw cloud; the graph moved it by A.
+                self._pose = self._pose @ invert(A)
+                cam_T_obj = cam_T_obj @ invert(A)
+                obj_T_cam = invert(cam_T_obj)
+                self._prev_points = transform(A, self._prev_points)
+                self._prev_normals = self._prev_normals @ A[:3, :3].T
+        self._gray = np.asarray(frame.gray, np.uint8).copy()
+        self._corners = self._detect(self._gray, depth, K, pix if fit_pix is None else fit_pix,
+                                     obj_T_cam)
+
+    def _detect(self, gray, depth, K, pix, obj_T_cam):
+        """Corners on the object's pixels, with their object-frame 3D points."""
+        cfg = self.cfg
+        if pix.size == 0:
+            return None
+        u, v = pix % K.width, pix // K.width
+        u0, v0, u1, v1 = u.min(), v.min(), u.max(), v.max()
+        mask = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.uint8)
+        mask[v - v0, u - u0] = 255
+        # Thinned pixels: close the holes, then keep corners off the silhouette, where depth
+        # jumps and the background's texture would drag the flow.
+        mask = cv2.dilate(mask, np.ones((5, 5), np.uint8))
+        mask = cv2.erode(mask, np.ones((7, 7), np.uint8))
+        crop = gray[v0:v1 + 1, u0:u1 + 1]
+        c = cv2.goodFeaturesToTrack(crop, cfg.max_corners, cfg.corner_quality,
+                                    cfg.corner_min_distance_px, mask=mask, blockSize=5)
+        if c is None:
+            return None
+        uv = c.reshape(-1, 2).astype(np.float64) + (u0, v0)
+        ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+        z = depth[vi, ui].astype(np.float64)
+        ok = z > 0
+        if ok.sum() < cfg.min_feature_inliers:
+            return None
+        uv, z = uv[ok], z[ok]
+        X = np.stack([(uv[:, 0] - K.cx) / K.fx * z, (uv[:, 1] - K.cy) / K.fy * z, z], 1)
+        return uv.astype(np.float32), transform(obj_T_cam, X)
+
+
+class ThreadedTracker:
+    """Runs a Tracker in its own thread at the camera's rate while control runs elsewhere.
+
+    `submit(frame)` hands over the newest frame (an older one not yet taken is dropped: the
+    tracker always works on the freshest image); `latest()` returns the newest TrackResult.
+    """
+
+    def __init__(self, tracker: Tracker):
+        self.tracker = tracker
+        self._cond = threading.Condition()
+        self._pending: tuple | None = None
+        self._latest: TrackResult | None = None
+        self._error: BaseException | None = None
+        self._stop = False
+        self._thread: threading.Thread | None = None
+        self.processed = 0
+        self.dropped = 0
+
+    def start(self, frame: Frame, mask, world_T_object, **kwargs) -> TrackResult:
+        res = self.tracker.start(frame, mask, world_T_object, **kwargs)
+        with self._cond:
+            self._latest = res
+            self._stop = False
+        if self._thread is None or not self._thread.is_alive():
+            self._thread = threading.Thread(target=self._run, name="yodo-tracker", daemon=True)
+            self._thread.start()
+        return res
+
+    def submit(self, frame: Frame, mask=None) -> None:
+        with self._cond:
+            if self._error is not None:
+                raise TrackerError("the tracking thread failed") from self._error
+            if self._pending is not None:
+                self.dropped += 1
+            self._pending = (frame, mask)
+            self._cond.notify_all()
+
+    def latest(self) -> TrackResult | None:
+        with self._cond:
+            return self._latest
+
+    def wait(self, timeout_s: float = 5.0) -> TrackResult | None:
+        """Block until every submitted frame is processed (for tests and lock-step sims)."""
+        with self._cond:
+            self._cond.wait_for(lambda: self._pending is None and not self._busy
+                                or self._error is not None, timeout_s)
+            if self._error is not None:
+                raise TrackerError("the tracking thread failed") from self._error
+            return self._latest
+
+    _busy = False
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._pending is not None or self._stop)
+                if self._stop:
+                    return
+                frame, mask = self._pending
+                self._pending = None
+                self._busy = True
+            try:
+                res = self.tracker.step(frame, mask)
+            except BaseException as e:  # surfaced to the caller on the next submit/wait
+                with self._cond:
+                    self._error, self._busy = e, False
+                    self._cond.notify_all()
+                return
+            with self._cond:
+                self._latest, self._busy = res, False
+                self.processed += 1
+                self._cond.notify_all()
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify_all()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
