@@ -17,9 +17,11 @@ RESULTS = config["results_dir"]
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/assets.smk"
+include: "workflow/rules/nunocs.smk"
 
 
 rule all:
     input:
         expand(f"{RESULTS}/assets/{{category}}", category=config["categories"]),
+        expand(f"{RESULTS}/nunocs/{{category}}/metrics.json", category=config["categories"]),
     default_target: True

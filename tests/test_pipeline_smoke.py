@@ -64,5 +64,17 @@ def test_smoke_dag_runs_end_to_end(workdir):
         assert (results / "benchmarks" / "assets" / f"{category}.tsv").exists()
         # Hydra's run dir is pinned inside the rule's output.
         assert (results / "assets" / category / ".hydra_run" / "config" / "config.yaml").exists()
+        # datagen -> train -> eval at the smoke profile.
+        data = json.loads((results / "nunocs" / category / "data_train" / "manifest.json").read_text())
+        assert data["split"] == "train" and data["samples"] == 60
+        assert (results / "nunocs" / category / "model.pt").stat().st_size > 0
+        metrics = json.loads((results / "nunocs" / category / "metrics.json").read_text())
+        assert metrics["n_test_views"] == 20
+        assert not set(metrics["test_instances"]) & set(data["instances"])
+        for key in ("rot_err_deg_median", "trans_err_mm_median", "scale_err_pct_median", "acc_5deg_5mm"):
+            assert key in metrics
+        for rule in ("datagen", "datagen_eval", "train_nunocs", "eval_nunocs"):
+            assert (results / "logs" / rule / f"{category}.log").exists()
+            assert (results / "benchmarks" / rule / f"{category}.tsv").exists()
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr

@@ -32,12 +32,17 @@ STAGES: dict[str, Stage] = {
         Stage("train-nunocs", "train a category's NUNOCS Net on its datagen shards (model.pt, train_log.json)",
               "train_nunocs", "yodo.nunocs.configuration_nunocs:TrainNunocsConfig", "yodo.nunocs.train:run_stage",
               "yodo.nunocs.configuration_nunocs:validate"),
+        Stage("eval-nunocs", "NUNOCS 9D pose accuracy on held-out test instances in fresh scenes (metrics.json)",
+              "eval_nunocs", "yodo.nunocs.evaluate:EvalNunocsConfig", "yodo.nunocs.evaluate:run_stage",
+              "yodo.nunocs.evaluate:validate"),
     ]
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
     "assets": ("yodo.bench.assets:run", "time generating both categories with their receptacles"),
     "camera": ("yodo.bench.camera:run", "ray-casting camera ms per 640x480 gray+depth frame, one core"),
+    "tracker": ("yodo.bench.tracker:run", "model-free 6-DoF tracker on synthetic RGBD sequences"),
+    "nunocs": ("yodo.bench.nunocs:run", "datagen samples/s, NUNOCS training samples/s and inference ms"),
 }
 
 

@@ -6,3 +6,6 @@ camera: raycast
 categories: [gear, battery]
 assets:
   generator_count: 0
+nunocs:
+  samples: 8000        # synthetic training samples per category
+  eval_samples: 400    # views of held-out test instances in fresh scenes

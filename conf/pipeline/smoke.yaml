@@ -7,3 +7,6 @@ camera: raycast
 categories: [gear, battery]
 assets:
   generator_count: 0
+nunocs:
+  samples: 60        # synthetic training samples per category
+  eval_samples: 20    # views of held-out test instances in fresh scenes

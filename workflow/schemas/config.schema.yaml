@@ -34,4 +34,17 @@ properties:
         minimum: 0
         description: seeded random training instances added per category
     required: [generator_count]
-required: [results_dir, seed, profile, camera, categories, assets]
+  nunocs:
+    type: object
+    additionalProperties: false
+    properties:
+      samples:
+        type: integer
+        minimum: 1
+        description: synthetic training samples per category (rule datagen)
+      eval_samples:
+        type: integer
+        minimum: 1
+        description: held-out test-instance views per category (rule datagen_eval)
+    required: [samples, eval_samples]
+required: [results_dir, seed, profile, camera, categories, assets, nunocs]

@@ -1,0 +1,82 @@
+# NUNOCS: synthetic data (train instances), the net, and its evaluation on held-out test scenes.
+
+
+rule datagen:
+    input:
+        f"{RESULTS}/assets/{{category}}",
+    output:
+        directory(f"{RESULTS}/nunocs/{{category}}/data_train"),
+    log:
+        f"{RESULTS}/logs/datagen/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/datagen/{{category}}.tsv"
+    params:
+        samples=config["nunocs"]["samples"],
+        seed=config["seed"],
+    threads: 2
+    shell:
+        "yodo datagen category={wildcards.category} split=train assets_dir={input} out_dir={output} "
+        "samples={params.samples} seed={params.seed} workers={threads} "
+        "hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+
+
+rule datagen_eval:
+    input:
+        f"{RESULTS}/assets/{{category}}",
+    output:
+        directory(f"{RESULTS}/nunocs/{{category}}/data_test"),
+    log:
+        f"{RESULTS}/logs/datagen_eval/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/datagen_eval/{{category}}.tsv"
+    params:
+        samples=config["nunocs"]["eval_samples"],
+        # Fresh scenes: a seed stream of its own, never the training one.
+        seed=config["seed"] + 1000003,
+    threads: 2
+    shell:
+        "yodo datagen category={wildcards.category} split=test assets_dir={input} out_dir={output} "
+        "samples={params.samples} seed={params.seed} workers={threads} "
+        "hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+
+
+rule train_nunocs:
+    input:
+        f"{RESULTS}/nunocs/{{category}}/data_train",
+    output:
+        model=f"{RESULTS}/nunocs/{{category}}/model.pt",
+        train_log=f"{RESULTS}/nunocs/{{category}}/train_log.json",
+    log:
+        f"{RESULTS}/logs/train_nunocs/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/train_nunocs/{{category}}.tsv"
+    params:
+        profile=config["profile"],
+        seed=config["seed"],
+        out_dir=lambda w: f"{RESULTS}/nunocs/{w.category}",
+    threads: 2
+    resources:
+        # Cluster profiles map this to a GPU request for the paper profile.
+        gpus=1 if config["profile"] == "paper" else 0,
+    shell:
+        "yodo train-nunocs category={wildcards.category} nunocs={params.profile} seed={params.seed} "
+        "data_dir={input} out_dir={params.out_dir} progress=false "
+        "hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1"
+
+
+rule eval_nunocs:
+    input:
+        model=f"{RESULTS}/nunocs/{{category}}/model.pt",
+        data=f"{RESULTS}/nunocs/{{category}}/data_test",
+    output:
+        f"{RESULTS}/nunocs/{{category}}/metrics.json",
+    log:
+        f"{RESULTS}/logs/eval_nunocs/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/eval_nunocs/{{category}}.tsv"
+    params:
+        run_dir=lambda w: f"{RESULTS}/nunocs/{w.category}/.hydra_run_eval",
+    threads: 1
+    shell:
+        "yodo eval-nunocs category={wildcards.category} checkpoint={input.model} data_dir={input.data} "
+        "out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"

@@ -1,0 +1,165 @@
+"""NUNOCS inference: segmented cloud (camera frame) -> 9D pose (R, t, 3D extents) + per-point NUNOCS.
+
+1. Drop non-finite points; fewer than ``min_points`` left -> NunocsInputError. Clouds larger than
+   ``max_points`` (0: the training ``points``) are subsampled deterministically
+   (``NunocsPose.indices`` says which input rows the returned points and NUNOCS coordinates are).
+2. The net predicts P_C and s = (1, alpha, beta). P_C from the bins by the "window" decode (the
+   softmax expectation within +-3 bins of the argmax: sub-bin precision, and unlike the full
+   expectation never pulled towards 0.5 by a second mode; "argmax" and "expectation" are options).
+3. Closed-form Umeyama of ``s * (P_C - 0.5)`` onto the raw observed points: p ~ c R (s * (u - 0.5)) + t.
+   The scale c is Horn's symmetric sqrt(var(p) / var(src)) by default (``fit_scale``), as the
+   least-squares one shrinks with the prediction noise; ``fit_scale=umeyama`` is the paper's.
+   Since NUNOCS is p_box = (u - 0.5) * extents, the box extents are c * s (metres) and
+   camera_T_nunocs = [R | t]. The net's input normalisation (centre, radius) never enters the
+   fit, so there is nothing to undo.
+
+Only ever gets a segmented point cloud: no simulator import here (tests/test_import_boundary.py).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from yodo.errors import ArtifactError, YodoError
+from yodo.geometry.similarity import DegenerateFitError, umeyama
+from yodo.nunocs.configuration_nunocs import NunocsConfig, nunocs_from_dict
+from yodo.nunocs.model import NunocsNet
+
+RULE = "train_nunocs"
+
+
+class NunocsInputError(YodoError):
+    """The cloud handed to NUNOCS inference is unusable (empty, too small, wrong shape)."""
+
+
+class NunocsFitError(YodoError):
+    """The predicted NUNOCS coordinates admit no unique similarity fit."""
+
+
+@dataclass
+class NunocsModel:
+    net: NunocsNet
+    cfg: NunocsConfig
+    category: str
+    symmetry: dict
+    path: Path | None = None
+    meta: dict = field(default_factory=dict)
+
+
+@dataclass
+class NunocsPose:
+    R: np.ndarray  # (3, 3) rotation of the NUNOCS box frame in the camera frame
+    t: np.ndarray  # (3,) box centre in the camera frame, metres
+    scale: np.ndarray  # (3,) box extents in metres, c * s
+    s: np.ndarray  # (3,) predicted ratios (1, alpha, beta)
+    c: float  # the fitted uniform scale (= extents[0], metres)
+    camera_T_nunocs: np.ndarray  # (4, 4) [R | t]
+    nunocs: np.ndarray  # (M, 3) predicted NUNOCS coordinates in [0, 1] of `points`
+    points: np.ndarray  # (M, 3) the points used, camera frame
+    indices: np.ndarray  # (M,) their rows in the input cloud
+    confidence: np.ndarray  # (M,) mean over axes of the max bin probability (1 for regression)
+    residual_rms: float  # RMS distance (m) of the fitted model points to the observed ones
+
+    @property
+    def extents(self) -> np.ndarray:
+        return self.scale
+
+
+def load_model(path: str | Path, device: str = "cpu") -> NunocsModel:
+    """Load ``model.pt`` written by train-nunocs; missing/corrupt -> ArtifactError naming the rule."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"missing checkpoint {path} (produced by rule '{RULE}')")
+    try:
+        blob = torch.load(path, map_location=device, weights_only=True)
+        if not isinstance(blob, dict) or blob.get("format") != "yodo-nunocs":
+            raise ValueError("not a yodo-nunocs checkpoint")
+        cfg = nunocs_from_dict(blob["config"])
+        net = NunocsNet(cfg)
+        net.load_state_dict(blob["state_dict"])
+    except YodoError as e:
+        raise ArtifactError(f"corrupt checkpoint {path}: {e} (rerun rule '{RULE}')") from e
+    except Exception as e:  # unpickling / shape / key errors all mean the same thing to a user
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise ArtifactError(f"corrupt checkpoint {path}: {type(e).__name__}: {first} (rerun rule '{RULE}')") from e
+    net.to(device).eval()
+    meta = {k: v for k, v in blob.items() if k not in ("state_dict", "config")}
+    return NunocsModel(net, cfg, str(blob.get("category")), dict(blob.get("symmetry") or {}), path, meta)
+
+
+def as_model(net: NunocsNet, category: str = "", symmetry: dict | None = None) -> NunocsModel:
+    """Wrap an in-memory net (e.g. right after training) for ``predict``."""
+    return NunocsModel(net, net.cfg, category, symmetry or {})
+
+
+def _clean(cloud, cfg: NunocsConfig) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        pts = np.asarray(cloud, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise NunocsInputError(f"NUNOCS input is not a numeric (N, 3) array: {e}") from e
+    if pts.size == 0:
+        raise NunocsInputError("NUNOCS input cloud is empty")
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise NunocsInputError(f"NUNOCS input must be an (N, 3) array, got shape {pts.shape}")
+    idx = np.nonzero(np.isfinite(pts).all(axis=1))[0]
+    if len(idx) < cfg.min_points:
+        raise NunocsInputError(f"NUNOCS input has {len(idx)} finite points (of {len(pts)}); "
+                               f"need at least {cfg.min_points}")
+    limit = cfg.max_points or cfg.points
+    if len(idx) > limit:
+        idx = np.sort(np.random.default_rng(0).choice(idx, limit, replace=False))
+    return pts[idx], idx
+
+
+@torch.no_grad()
+def predict(model: NunocsModel, cloud) -> NunocsPose:
+    """The 9D pose and per-point NUNOCS of one segmented cloud (camera frame, metres, any size)."""
+    cfg = model.cfg
+    pts, idx = _clean(cloud, cfg)
+    net = model.net
+    if net.training:
+        net.eval()
+    dev = next(net.parameters()).device
+    out = net(torch.from_numpy(pts.astype(np.float32))[None].to(dev))
+    coords, conf = net.predict_coords(out)
+    u = coords[0].double().cpu().numpy()
+    s = out["scale"][0].double().cpu().numpy()
+    conf = conf[0].double().cpu().numpy()
+    if not (np.isfinite(u).all() and np.isfinite(s).all() and (s > 0).all()):
+        raise NunocsFitError("NUNOCS net produced non-finite coordinates or scales")
+    src = s * (u - 0.5)
+    try:
+        c, rot, t = umeyama(src, pts, with_scale=True, scale_mode=cfg.fit_scale)
+    except DegenerateFitError as e:
+        raise NunocsFitError(f"NUNOCS pose fit failed: {e}") from e
+    resid = pts - (c * src @ rot.T + t)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = rot, t
+    return NunocsPose(R=rot, t=t, scale=c * s, s=s, c=c, camera_T_nunocs=T, nunocs=u, points=pts, indices=idx,
+                      confidence=conf, residual_rms=float(np.sqrt((resid ** 2).sum(1).mean())))
+
+
+def benchmark(model: NunocsModel, clouds, *, warmup: int = 2, threads: int = 1) -> float:
+    """Median wall ms per cloud of ``predict`` (net + decode + fit) on ``threads`` torch threads."""
+    clouds = list(clouds)
+    if not clouds:
+        raise NunocsInputError("benchmark needs at least one cloud")
+    old = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        for i in range(warmup):
+            predict(model, clouds[i % len(clouds)])
+        times = []
+        for cloud in clouds:
+            t0 = time.perf_counter()
+            predict(model, cloud)
+            times.append((time.perf_counter() - t0) * 1e3)
+        return statistics.median(times)
+    finally:
+        torch.set_num_threads(old)
