@@ -1,6 +1,7 @@
 """Closed-form Umeyama similarity fit."""
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 import pytest
 
 from yodo.errors import YodoError
@@ -8,12 +9,7 @@ from yodo.geometry.similarity import DegenerateFitError, apply_sim3, sim3_matrix
 
 
 def _rot(rng):
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return Rotation.random(random_state=rng).as_matrix()
 
 
 @pytest.mark.parametrize("seed", range(5))
