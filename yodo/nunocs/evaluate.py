@@ -58,6 +58,11 @@ def metrics(rot_deg, trans_mm, scale_pct) -> dict:
         "scale_err_pct_median_per_axis": [float(x) for x in np.median(scale_pct, axis=0)],
         "acc_5deg_5mm": float(np.mean((rot_deg < 5) & (trans_mm < 5))),
         "acc_10deg_10mm": float(np.mean((rot_deg < 10) & (trans_mm < 10))),
+        # Diagnostics: how many views have the axis upside down (a hubless gear or a cell seen
+        # side-on is nearly symmetric under that flip, which the category symmetry excludes),
+        # and the error when the axis's sign is ignored.
+        "flip_fraction": float(np.mean(rot_deg > 90)),
+        "rot_err_deg_median_unsigned_axis": float(np.median(np.minimum(rot_deg, 180.0 - rot_deg))),
     }
 
 
