@@ -1,6 +1,7 @@
 """`yodo bench nunocs`: datagen samples/s (2 workers), training samples/s and inference ms.
 
-Training and inference are timed on the ``cpu`` profile's net (override with ``profile=paper``
+Datagen includes spawning its two workers (a few seconds), so small sample counts understate
+its steady rate. Training and inference are timed on the ``cpu`` profile's net (override with ``profile=paper``
 etc.); inference times the whole of ``infer.predict`` (net + decode + Umeyama fit) on one thread
 for clouds of the size datagen stores.
 """
@@ -12,7 +13,7 @@ from pathlib import Path
 
 from yodo.errors import ConfigError
 
-DEFAULTS = {"profile": "cpu", "category": "gear", "datagen_samples": 40, "train_seconds": 15.0, "infer_clouds": 30}
+DEFAULTS = {"profile": "cpu", "category": "gear", "datagen_samples": 200, "train_seconds": 15.0, "infer_clouds": 30}
 
 
 def _args(args: list[str]) -> dict:
