@@ -11,6 +11,7 @@ import numpy as np
 import open3d as o3d
 
 from yodo.errors import YodoError
+from yodo.geometry.similarity import sim3_matrix, umeyama
 from yodo.observation import Intrinsics
 
 
@@ -82,16 +83,8 @@ def rotation_angle_deg(R: np.ndarray) -> float:
 
 def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """The rigid T (4x4) minimising sum |T src_i - dst_i|^2 (Umeyama without scale)."""
-    cs, cd = src.mean(0), dst.mean(0)
-    H = (src - cs).T @ (dst - cd)
-    U, _, Vt = np.linalg.svd(H)
-    D = np.eye(3)
-    D[2, 2] = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
-    R = Vt.T @ D @ U.T
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = cd - R @ cs
-    return T
+    _, R, t = umeyama(src, dst, with_scale=False)
+    return sim3_matrix(1.0, R, t)
 
 
 def ransac_kabsch(src: np.ndarray, dst: np.ndarray, *, threshold_m: float, iterations: int,
