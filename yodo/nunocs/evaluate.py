@@ -100,6 +100,15 @@ def evaluate(cfg: EvalNunocsConfig) -> dict:
         true = np.r_[np.sort(ext[:2]), ext[2]]
         scale.append(list(np.abs(pred - true) / true * 100.0))
     out = metrics(rot, trans, scale)
+    # Per test instance: where the errors come from (a hubless gear flips; a hub gear should not).
+    names = data_manifest["instances"]
+    inst = np.asarray(batch["instance"][:n])
+    out["per_instance"] = {
+        names[k]: {key: metrics(np.asarray(rot)[inst == k], np.asarray(trans)[inst == k],
+                                np.asarray(scale)[inst == k])[key]
+                   for key in ("rot_err_deg_median", "trans_err_mm_median", "scale_err_pct_median", "flip_fraction")}
+        | {"views": int((inst == k).sum())}
+        for k in range(len(names)) if (inst == k).any()}
     out.update({
         "category": cfg.category.name,
         "n_test_views": int(n),
