@@ -20,6 +20,7 @@ import numpy as np
 import trimesh
 
 from yodo.errors import ConfigError
+from yodo.robot.kinematics import RobotModel
 from yodo.sim.camera import CameraConfig, look_at, make_camera
 
 TARGET = np.array([0.1, 0.0, 0.05])  # workspace centre on the table
@@ -61,37 +62,6 @@ def _parse(args: list[str]) -> tuple[dict, CameraConfig]:
     return opts, CameraConfig(**cam)
 
 
-class _Kuka:
-    """Visual link meshes of pybullet_data's kuka_iiwa/model.urdf, placed by pinocchio FK."""
-
-    def __init__(self):
-        import pinocchio as pin
-        import pybullet_data
-
-        root = os.path.join(pybullet_data.getDataPath(), "kuka_iiwa")
-        urdf = os.path.join(root, "model.urdf")
-        self._pin = pin
-        self.model = pin.buildModelFromUrdf(urdf)
-        self.data = self.model.createData()
-        self.geom = pin.buildGeomFromUrdf(self.model, urdf, pin.GeometryType.VISUAL,
-                                          package_dirs=[root])
-        self.gdata = pin.GeometryData(self.geom)
-        self.meshes = {}
-        for g in self.geom.geometryObjects:
-            mesh = trimesh.load(g.meshPath, force="mesh")
-            mesh.apply_scale(np.asarray(g.meshScale))
-            self.meshes[g.name] = mesh
-        self.base = np.eye(4)
-        self.base[:3, 3] = ROBOT_BASE
-
-    def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
-        pin = self._pin
-        pin.forwardKinematics(self.model, self.data, q)
-        pin.updateGeometryPlacements(self.model, self.data, self.geom, self.gdata)
-        return {g.name: self.base @ self.gdata.oMg[i].homogeneous
-                for i, g in enumerate(self.geom.geometryObjects)}
-
-
 def _gear() -> trimesh.Trimesh:
     # Stand-in for the real gear: a 50 mm ring, 512 sections -> 4096 triangles.
     return trimesh.creation.annulus(r_min=0.004, r_max=0.025, height=0.008, sections=512)
@@ -112,22 +82,22 @@ def build_scene(cfg: CameraConfig):
     shaft = trimesh.creation.cylinder(radius=0.004, height=0.06, sections=64)
     cam.add_actor("shaft", shaft, albedo=0.7, static=True)
     cam.set_pose("shaft", _pose(TARGET + (0.05, -0.08, -0.02)))
-    kuka = _Kuka()
-    for name, mesh in kuka.meshes.items():
-        cam.add_actor(name, mesh, albedo=0.8)
+    kuka = RobotModel(world_T_base=_pose(ROBOT_BASE))
+    for link in kuka.links:
+        cam.add_actor(link.name, link.mesh, albedo=0.8)
     gear = _gear()
     cam.add_actor("gear", gear, albedo=0.6)
-    triangles = sum(len(m.faces) for m in [table, shaft, gear, *kuka.meshes.values()])
+    triangles = sum(len(m.faces) for m in [table, shaft, gear, *(link.mesh for link in kuka.links)])
     az, el, dist = np.radians(-60.0), np.radians(45.0), 0.8
     eye = TARGET + dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
     cam.set_camera_pose(look_at(eye, TARGET))
     return cam, kuka, triangles
 
 
-def _move(cam, kuka: _Kuka, k: int) -> None:
+def _move(cam, kuka: RobotModel, k: int) -> None:
     t = 0.1 * k  # 10 Hz frames
     q = Q0 + 0.15 * np.sin(0.8 * t + np.arange(7))
-    links = kuka.link_poses(q)
+    links = {link.name: T for link, T in zip(kuka.links, kuka.mesh_poses(q))}
     for name, T in links.items():
         cam.set_pose(name, T)
     flange = links["lbr_iiwa_link_7_0"]

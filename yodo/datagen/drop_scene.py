@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from yodo.datagen.config import DatagenConfig
 from yodo.errors import ArtifactError
+from yodo.perception.cloud import backproject
 from yodo.sim.actors import hull_proxy_shape
 from yodo.sim.camera import look_at, make_camera
 from yodo.sim.physics import PhysicsConfig, make_scene
@@ -144,14 +145,10 @@ class DropSceneGenerator:
         depth = frame.depth.copy()
         missing = _uniform(rng, (0.0, cfg.missing_rate_max))
         depth[rng.random(depth.shape) < missing] = 0.0
-        valid = mask & (depth > 0)
-        n_valid = int(valid.sum())
+        pts, _ = backproject(depth, frame.intrinsics, np.flatnonzero(mask))
+        n_valid = len(pts)
         if n_valid < cfg.min_points:
             return None
-        v, u = np.nonzero(valid)
-        z = depth[v, u].astype(np.float64)
-        K = frame.intrinsics
-        pts = np.stack([(u - K.cx) * z / K.fx, (v - K.cy) * z / K.fy, z], axis=1)
         pick = rng.choice(n_valid, cfg.points_per_sample, replace=n_valid < cfg.points_per_sample)
         pts = pts[pick]
 
