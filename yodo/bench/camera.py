@@ -19,7 +19,7 @@ from contextlib import contextmanager
 import numpy as np
 import trimesh
 
-from yodo.errors import ConfigError
+from yodo.bench.options import parse
 from yodo.robot.kinematics import RobotModel
 from yodo.sim.camera import CameraConfig, look_at, make_camera
 
@@ -29,36 +29,8 @@ Q0 = np.array([0.0, 1.0, 0.0, -1.3, 0.0, 0.8, 0.0])  # flange ~0.24 m above TARG
 
 
 def _parse(args: list[str]) -> tuple[dict, CameraConfig]:
-    opts = {"frames": 30, "warmup": 1}
-    cam = {}
-    fields = {f.name: f for f in dataclasses.fields(CameraConfig)}
-    for arg in args:
-        key, sep, value = arg.partition("=")
-        if not sep:
-            raise ConfigError(arg, "expected key=value")
-        if key in opts:
-            try:
-                opts[key] = int(value)
-            except ValueError:
-                raise ConfigError(key, f"expected an integer, got {value!r}") from None
-            if opts[key] < (1 if key == "frames" else 0):
-                raise ConfigError(key, f"out of range: {value}")
-        elif key in fields:
-            default = getattr(CameraConfig(), key)
-            try:
-                if isinstance(default, bool):
-                    if value.lower() not in ("true", "false", "1", "0"):
-                        raise ValueError
-                    cam[key] = value.lower() in ("true", "1")
-                elif isinstance(default, tuple):
-                    cam[key] = tuple(float(x) for x in value.strip("()[]").split(","))
-                else:
-                    cam[key] = type(default)(value)
-            except ValueError:
-                raise ConfigError(f"camera.{key}", f"cannot parse {value!r}") from None
-        else:
-            raise ConfigError(key, f"unknown option; expected frames, warmup or one of "
-                                   f"{', '.join(fields)}")
+    camera_defaults = {f.name: getattr(CameraConfig(), f.name) for f in dataclasses.fields(CameraConfig)}
+    opts, cam = parse(args, {"frames": 30, "warmup": 1}, {"frames": 1, "warmup": 0}, camera_defaults)
     return opts, CameraConfig(**cam)
 
 

@@ -11,19 +11,9 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from yodo.errors import ConfigError
+from yodo.bench.options import parse
 
 DEFAULTS = {"profile": "cpu", "category": "gear", "datagen_samples": 200, "train_seconds": 15.0, "infer_clouds": 30}
-
-
-def _args(args: list[str]) -> dict:
-    out = dict(DEFAULTS)
-    for a in args:
-        key, sep, value = a.partition("=")
-        if not sep or key not in DEFAULTS:
-            raise ConfigError(key, f"unknown benchmark option; known: {', '.join(DEFAULTS)}")
-        out[key] = type(DEFAULTS[key])(value)
-    return out
 
 
 def run(args: list[str]) -> dict:
@@ -37,7 +27,7 @@ def run(args: list[str]) -> dict:
     from yodo.nunocs.train import measure_throughput
     from yodo.stages import STAGES
 
-    a = _args(args)
+    a, _ = parse(args, DEFAULTS, {"datagen_samples": 2, "train_seconds": 0.1, "infer_clouds": 1})
     cat = a["category"]
     with tempfile.TemporaryDirectory(prefix="yodo-bench-nunocs-") as tmp:
         assets = Path(tmp) / "assets"

@@ -35,12 +35,13 @@ import json
 import math
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+from yodo.bench.options import parse
 from yodo.errors import ConfigError
 from yodo.sim.camera import CameraConfig, look_at, make_camera
 
@@ -58,24 +59,8 @@ class BenchOptions:
 
 
 def _parse(args: list[str]) -> BenchOptions:
-    opts = BenchOptions()
-    for arg in args:
-        key, sep, value = arg.partition("=")
-        if not sep:
-            raise ConfigError(arg, "expected key=value")
-        if key in ("sequences", "frames", "seed"):
-            try:
-                v = int(value)
-            except ValueError:
-                raise ConfigError(key, f"expected an integer, got {value!r}") from None
-            if key == "sequences" and v < 1 or key == "frames" and v < 10:
-                raise ConfigError(key, f"out of range: {value} (sequences >= 1, frames >= 10)")
-            setattr(opts, key, v)
-        elif key == "assets":
-            opts.assets = value
-        else:
-            raise ConfigError(key, "unknown option; expected sequences, frames, seed or assets")
-    return opts
+    opts, _ = parse(args, asdict(BenchOptions()), {"sequences": 1, "frames": 10})
+    return BenchOptions(**opts)
 
 
 # -- poses and motions ---------------------------------------------------------------------------
