@@ -18,13 +18,7 @@ import numpy as np
 import trimesh
 
 from yodo.errors import ArtifactError, YodoError
-
-
-def kuka_iiwa_urdf() -> str:
-    """The LBR iiwa 14 URDF that ships in the pybullet wheel (loaded in place, never copied)."""
-    import pybullet_data
-
-    return os.path.join(pybullet_data.getDataPath(), "kuka_iiwa", "model.urdf")
+from yodo.robot.cell_urdf import kuka_iiwa_urdf
 
 
 @dataclass(frozen=True)
