@@ -30,7 +30,7 @@ class GearParams:
     hub_length_mm: float = 0.0
     lightening_holes: int = 0  # 0: none
     lightening_hole_diameter_mm: float = 0.0
-    bore_segments: int = 64
+    bore_segments: int = 32
     flank_samples: int = 6
 
 

@@ -26,7 +26,9 @@ class ReceptacleConfig:
     # Where bore - 5 mm would leave a shaft thinner than this, the loose clearance drops to 3 mm.
     loose_fallback_clearance_mm: float = 3.0
     min_shaft_diameter_mm: float = 3.0
-    shaft_segments: int = 64  # PhysX keeps at most 255 hull triangles: a prism of <= 64 sides
+    # PhysX keeps at most 255 hull triangles (a prism of <= 64 sides); 32 sides make the SAT
+    # contacts of a gear sliding on its shaft twice as cheap as 64 and keep the clearance exact.
+    shaft_segments: int = 32
     shaft_base_diameter_mm: float = 50.0
     shaft_base_height_mm: float = 5.0
     shaft_protrusion_mm: float = 10.0  # shaft length above the gear's full height

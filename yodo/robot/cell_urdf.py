@@ -31,6 +31,7 @@ ARM_JOINTS = tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
 COMPLIANCE_JOINTS = ("compliance_x", "compliance_y", "compliance_rx", "compliance_ry")
 FINGER_JOINTS = ("finger_left", "finger_right")
 FLANGE_LINK = "lbr_iiwa_link_7"
+FLANGE_OFFSET_M = 0.045  # the media flange's face along link 7's z axis (end of its mesh)
 GRIPPER_LINK = "gripper_base"
 FINGER_LINKS = ("finger_left_link", "finger_right_link")
 TCP_LINK = "tcp"
@@ -56,7 +57,7 @@ class GripperSpec:
 
     @property
     def flange_to_tcp_m(self) -> float:
-        """Distance from the flange to the TCP along the flange's z axis (device at rest)."""
+        """Distance from the flange face to the TCP along the flange's z axis (device at rest)."""
         return (self.compliance_height_m + self.body_size_m[2] + self.finger_size_m[2]
                 - self.pad_height_m / 2)
 
@@ -146,7 +147,8 @@ def cell_robot_xml(spec: GripperSpec | None = None, *, visual: bool = False) -> 
             _box_link(robot, child, 0.2, device, (0, 0, device[2] / 2), visual=visual)
         else:
             _empty_link(robot, child)
-        _joint(robot, name, kind, parent, child, axis=axis, limits=limits)
+        _joint(robot, name, kind, parent, child, axis=axis, limits=limits,
+               xyz=(0, 0, FLANGE_OFFSET_M) if i == 0 else (0, 0, 0))
         parent = child
 
     bx, by, bz = spec.body_size_m

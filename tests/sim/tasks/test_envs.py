@@ -1,0 +1,125 @@
+"""The three task envs: registration, seeded resets, and the success checks on hand-placed states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sapien
+
+from yodo.errors import YodoError
+from yodo.sim.tasks import TASK_IDS
+from yodo.sim.tasks.base import to_sapien_pose, yaw_pose
+
+MM = 1e-3
+
+
+def place(env, receptacle_T_object: np.ndarray) -> None:
+    env.object_actor.pose = to_sapien_pose(env.receptacle_pose @ receptacle_T_object)
+
+
+def test_every_task_is_registered():
+    from mani_skill.utils.registration import REGISTERED_ENVS
+
+    for env_id in TASK_IDS.values():
+        assert env_id in REGISTERED_ENVS
+
+
+@pytest.mark.parametrize("env_id", sorted(TASK_IDS.values()))
+def test_seeded_reset_is_deterministic(make_env, env_id):
+    env = make_env(env_id)
+    env.reset(seed=7)
+    first = (env.episode.instance["name"], env.receptacle_pose.copy(), env.object_pose.copy())
+    env.reset(seed=8)
+    env.reset(seed=7)
+    assert env.episode.instance["name"] == first[0]
+    np.testing.assert_allclose(env.receptacle_pose, first[1], atol=1e-7)
+    np.testing.assert_allclose(env.object_pose, first[2], atol=1e-7)
+    assert env.episode.instance["split"] == "test"
+
+
+def test_gear_below_the_shaft_top_succeeds_and_one_on_top_fails(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0, options=dict(instance="gear3", clearance_mm=0.5))
+    shaft = env.episode.receptacle["params"]
+    base = shaft["base_height_mm"] * MM
+    place(env, yaw_pose(0, 0, base + 1e-3, 0.3))
+    env.hold(0.5)
+    assert env.verdict() == (True, "")
+    top = base + shaft["shaft_length_mm"] * MM
+    # A flat gear cannot rest on a flat shaft top for long (it tips off), so judge the state as
+    # placed: off-centre by more than the clearance, on the top face.
+    place(env, yaw_pose(0.003, 0, top, 0.0))
+    assert env.verdict() == (False, "stuck_on_top")
+
+
+def test_every_clearance_of_a_gear_has_a_shaft(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    for clearance in (0.1, 0.5, 5.0):
+        env.reset(seed=0, options=dict(instance="gear3", clearance_mm=clearance))
+        assert env.episode.tolerance_mm == clearance
+    with pytest.raises(YodoError, match="no shaft with clearance 2.0 mm"):
+        env.reset(seed=0, options=dict(instance="gear3", clearance_mm=2.0))
+    with pytest.raises(YodoError, match="not in the gear manifest"):
+        env.reset(seed=0, options=dict(instance="gear99"))
+
+
+def test_battery_standing_succeeds_and_a_toppled_one_fails(make_env):
+    env = make_env("YODO-BatteryStanding-v1")
+    env.reset(seed=0, options=dict(instance="battery4"))
+    top = env.episode.receptacle["params"]["height_mm"] * MM
+    place(env, yaw_pose(0, 0, top + 2e-4, 0.0))
+    env.hold(1.0)
+    assert env.verdict() == (True, "")
+    place(env, yaw_pose(0.03, 0.0, env.episode.instance["extents_m"][0] / 2 + 1e-4, 0.0,
+                        np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])))
+    env.hold(0.5)
+    assert env.verdict() == (False, "dropped")
+
+
+def seat_battery(env) -> np.ndarray:
+    """The battery lying in the tray with its flat end pressing the spring to its seated length."""
+    tray, spring = env.episode.receptacle["params"], env.spring
+    r = env.episode.instance["extents_m"][0] / 2
+    R = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # cell axis along the tray's +x
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = (spring["anchor_m"][0] + spring["seated_length_m"], 0.0,
+                tray["floor_thickness_mm"] * MM + r + 1e-4)
+    return T
+
+
+def test_battery_in_the_receptacle_succeeds_unless_the_spring_is_bent_sideways(make_env):
+    env = make_env("YODO-BatteryAssembly-v1")
+    env.reset(seed=0, options=dict(instance="battery5"))
+    place(env, seat_battery(env))
+    env.spring_plate.pose = to_sapien_pose(
+        env.receptacle_pose @ _along_spring(env, env.spring["seated_length_m"]))
+    env.hold(1.0)
+    state = env.spring_state()
+    assert state["compression_m"] > 5 * MM, state
+    assert env.verdict() == (True, ""), state
+    bent = _along_spring(env, env.spring["seated_length_m"], lateral=2.5 * MM)
+    env.spring_plate.pose = to_sapien_pose(env.receptacle_pose @ bent)
+    assert env.verdict() == (False, "spring_sideways")
+
+
+def _along_spring(env, length: float, lateral: float = 0.0) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = np.asarray(env.spring["anchor_m"]) + [length, lateral, 0.0]
+    return T
+
+
+def test_a_battery_left_on_the_table_is_not_assembled(make_env):
+    env = make_env("YODO-BatteryAssembly-v1")
+    env.reset(seed=1)
+    env.hold(0.3)
+    ok, reason = env.verdict()
+    assert not ok and reason == "dropped"
+
+
+def test_obstacle_variant_adds_a_wall(make_env):
+    env = make_env("YODO-GearInsertion-v1", obstacle=True)
+    env.reset(seed=0)
+    names = [o["name"] for o in env.planning_obstacles()]
+    assert names == ["table", "receptacle", "obstacle"]
+    assert isinstance(env._obstacle, sapien.Entity)

@@ -1,0 +1,163 @@
+"""The paper's robot cell (Sec. V-A) in SAPIEN, as a ManiSkill3 agent plus its fixed furniture.
+
+- The agent ``yodo_iiwa_hande`` is the URDF of ``yodo.robot.cell_urdf``: LBR iiwa 14, passive
+  compliance device, Hand-E-like gripper. Like the real arm in position mode, every arm joint is
+  a stiff PD drive on a joint-position target, and gravity is off on the robot's links (the
+  KUKA controller compensates its own weight; the payload's weight still loads the drives).
+- The compliance device's four joints are not commanded: each is a spring-damper drive with a
+  fixed target of 0, so contact forces deflect the gripper as the paper's device does.
+- The fingers follow one opening command (mimic controller); their drive is force-limited, so a
+  closed gripper squeezes with at most ``gripper_force_n`` per finger.
+- The table top is the plane z = 0 of the world, which is also the robot's base frame.
+- The camera is statically mounted; ``world_T_camera`` is its calibration to the robot base.
+
+Physics settings (``cell_physics``): PhysX CPU, TGS with 20/2 iterations, rest offset 0,
+contact offset 1 mm, friction 0.5 and SAT contacts, as in ``yodo.sim.physics`` (see there for
+why), but a 2 ms step. At 2 ms a gear still slides over a 0.1 mm shaft (the contact offset
+generates contacts before touch), and the cell runs several times faster than at 1 ms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import sapien
+from mani_skill.agents.base_agent import BaseAgent, Keyframe
+from mani_skill.agents.controllers import PDJointPosControllerConfig
+from mani_skill.agents.controllers.pd_joint_pos import PDJointPosMimicControllerConfig
+from mani_skill.agents.registration import register_agent
+from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
+
+from yodo.robot.cell_urdf import (ARM_JOINTS, COMPLIANCE_JOINTS, FINGER_JOINTS, FINGER_LINKS,
+                                  GripperSpec, cell_robot_urdf)
+from yodo.sim.camera import look_at
+from yodo.sim.physics import PhysicsConfig
+
+AGENT_UID = "yodo_iiwa_hande"
+# Arm folded over the table, TCP pointing down about 0.35 m above it.
+HOME_QPOS = np.array([0.0, 0.35, 0.0, -1.75, 0.0, 1.05, 0.0])
+
+
+@dataclass
+class CellConfig:
+    physics: PhysicsConfig = field(default_factory=lambda: PhysicsConfig(timestep_s=2e-3))
+    control_hz: int = 50
+    arm_stiffness: float = 1e5  # N m / rad: a position-controlled KUKA barely yields
+    arm_damping: float = 2e3
+    arm_force_limit: float = 300.0
+    gripper_stiffness: float = 1e4  # N / m
+    gripper_damping: float = 200.0
+    gripper_force_n: float = 60.0
+    # Passive compliance device: lateral N/m and tilt N m/rad springs with their dampers.
+    compliance_lateral_stiffness: float = 3000.0
+    compliance_lateral_damping: float = 30.0
+    compliance_tilt_stiffness: float = 30.0
+    compliance_tilt_damping: float = 0.3
+    pad_friction: float = 1.0
+    table_size_m: tuple[float, float, float] = (1.4, 1.2, 0.05)
+    table_center_xy_m: tuple[float, float] = (0.45, 0.0)
+    camera_eye_m: tuple[float, float, float] = (1.05, 0.0, 0.75)
+    camera_target_m: tuple[float, float, float] = (0.55, 0.0, 0.0)
+
+    @property
+    def world_T_camera(self) -> np.ndarray:
+        return look_at(self.camera_eye_m, self.camera_target_m)
+
+
+def cell_physics(cfg: CellConfig) -> SimConfig:
+    """ManiSkill's sim config from the one PhysicsConfig."""
+    p = cfg.physics
+    sim_hz = round(1.0 / p.timestep_s)
+    if sim_hz % cfg.control_hz:
+        raise ValueError(f"control_hz {cfg.control_hz} must divide the physics rate {sim_hz} Hz")
+    return SimConfig(
+        sim_freq=sim_hz, control_freq=cfg.control_hz,
+        scene_config=SceneConfig(
+            gravity=np.array(p.gravity), bounce_threshold=2.0, contact_offset=p.contact_offset_m,
+            rest_offset=p.rest_offset_m, solver_position_iterations=p.solver_position_iterations,
+            solver_velocity_iterations=p.solver_velocity_iterations, enable_pcm=p.enable_pcm,
+            enable_tgs=True),
+        default_materials_config=DefaultMaterialsConfig(
+            static_friction=p.static_friction, dynamic_friction=p.dynamic_friction,
+            restitution=p.restitution))
+
+
+@register_agent(override=True)
+class YodoIIWAHandE(BaseAgent):
+    uid = AGENT_UID
+    urdf_path = None  # generated at load time by yodo.robot.cell_urdf
+    disable_self_collisions = True  # the arm's hulls overlap at its joints
+    cell = CellConfig()
+    spec = GripperSpec()
+    keyframes = dict(home=Keyframe(pose=sapien.Pose(),
+                                   qpos=np.concatenate([HOME_QPOS, np.zeros(4),
+                                                        np.full(2, GripperSpec().half_stroke_m)])))
+
+    @property
+    def urdf_config(self):
+        links = {name: dict(material="pad", patch_radius=0.005, min_patch_radius=0.002)
+                 for name in FINGER_LINKS}
+        pad = self.cell.pad_friction
+        return dict(_materials=dict(pad=dict(static_friction=pad, dynamic_friction=pad,
+                                             restitution=0.0)), link=links)
+
+    def _load_articulation(self, initial_pose=None):
+        self.urdf_path = cell_robot_urdf(self.spec)
+        super()._load_articulation(initial_pose)
+
+    def _after_loading_articulation(self):
+        c = self.cell
+        for link in self.robot.links:
+            for obj in link._objs:
+                obj.disable_gravity = True
+        joints = self.robot.active_joints_map
+        for name in COMPLIANCE_JOINTS:
+            lateral = name in ("compliance_x", "compliance_y")
+            k = c.compliance_lateral_stiffness if lateral else c.compliance_tilt_stiffness
+            d = c.compliance_lateral_damping if lateral else c.compliance_tilt_damping
+            joints[name].set_drive_properties(k, d, force_limit=1e4)
+            joints[name].set_drive_target(0.0)
+
+    @property
+    def _controller_configs(self):
+        c = self.cell
+        arm = PDJointPosControllerConfig(list(ARM_JOINTS), None, None, c.arm_stiffness,
+                                         c.arm_damping, c.arm_force_limit,
+                                         normalize_action=False)
+        gripper = PDJointPosMimicControllerConfig(
+            list(FINGER_JOINTS), 0.0, self.spec.half_stroke_m, c.gripper_stiffness,
+            c.gripper_damping, c.gripper_force_n, normalize_action=False,
+            mimic={FINGER_JOINTS[1]: {"joint": FINGER_JOINTS[0]}})
+        return dict(pd_joint_pos=dict(arm=arm, gripper=gripper))
+
+    # Plain-numpy views of the (single-env) state, for planners and success checks.
+    def arm_qpos(self) -> np.ndarray:
+        return self.robot.get_qpos()[0, :len(ARM_JOINTS)].cpu().numpy().astype(np.float64)
+
+    def finger_qpos(self) -> np.ndarray:
+        names = [j.name for j in self.robot.active_joints]
+        q = self.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
+        return q[[names.index(n) for n in FINGER_JOINTS]]
+
+    def compliance_qpos(self) -> np.ndarray:
+        names = [j.name for j in self.robot.active_joints]
+        q = self.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
+        return q[[names.index(n) for n in COMPLIANCE_JOINTS]]
+
+    def link_pose(self, name: str) -> np.ndarray:
+        return self.robot.links_map[name].pose.to_transformation_matrix()[0].cpu().numpy()
+
+
+def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
+    """A static box whose top face is the world plane z = 0."""
+    sx, sy, sz = cfg.table_size_m
+    component = sapien.physx.PhysxRigidStaticComponent()
+    component.attach(sapien.physx.PhysxCollisionShapeBox(
+        half_size=[sx / 2, sy / 2, sz / 2], material=sapien.physx.get_default_material()))
+    entity = sapien.Entity()
+    entity.name = "table"
+    entity.add_component(component)
+    entity.pose = sapien.Pose([cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2])
+    scene.add_entity(entity)
+    return entity

@@ -1,0 +1,264 @@
+"""What the three task envs share: the cell, the assets of one episode, seeding and stepping.
+
+An episode is one object instance on the table and its receptacle somewhere in the workspace.
+``reset(seed=s, options={...})`` rebuilds the scene (the instance changes between episodes, so
+ManiSkill reconfigures every reset). Options, all optional:
+
+- ``instance``: an instance name of the category's manifest (default: a seeded pick among the
+  test split, as the trials use held-out objects);
+- ``clearance_mm``: gear insertion only, which shaft of the instance (default 0.1);
+- ``receptacle_xy``/``receptacle_yaw``, ``object_xy``/``object_yaw``: override the seeded
+  placement (hand-placed tests).
+
+Everything an episode chose is in ``self.episode`` (an ``Episode``). Ground truth (actor poses,
+the spring's state) is read through this module and ``yodo.sim``; policies get
+``observe()``'s neutral ``Observation`` instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import sapien
+import torch
+import trimesh
+from mani_skill.envs.sapien_env import BaseEnv
+
+from yodo.errors import ArtifactError, YodoError
+from yodo.io import read_json
+from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
+from yodo.sim.actors import build_actor
+from yodo.sim.cell import AGENT_UID, CellConfig, HOME_QPOS, add_table, cell_physics
+
+FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
+                   "spring_not_compressed", "outside", "not_released", "planning_failed",
+                   "timeout")
+
+
+@dataclass
+class TaskConfig:
+    assets_dir: str = "results/assets"
+    # Workspace regions in the robot base frame (x, y bounds in metres).
+    object_region_m: tuple[tuple[float, float], tuple[float, float]] = ((0.45, 0.60),
+                                                                        (-0.30, -0.15))
+    receptacle_region_m: tuple[tuple[float, float], tuple[float, float]] = ((0.45, 0.62),
+                                                                            (0.12, 0.28))
+    obstacle: bool = False  # a wall between the object's and the receptacle's regions (Fig. 5d)
+    obstacle_size_m: tuple[float, float, float] = (0.30, 0.02, 0.25)
+    obstacle_center_xy_m: tuple[float, float] = (0.53, -0.03)
+    settle_s: float = 2.0  # the paper's checks run after release and settling
+    cell: CellConfig = field(default_factory=CellConfig)
+
+
+@dataclass
+class Episode:
+    seed: int | None
+    instance: dict  # manifest entry of the object
+    receptacle: dict  # manifest entry of the receptacle
+    world_T_receptacle: np.ndarray
+    world_T_object0: np.ndarray
+    tolerance_mm: float | None
+
+
+def load_manifest(assets_dir: str | Path, category: str) -> tuple[Path, dict]:
+    root = Path(assets_dir) / category
+    return root, read_json(root / "manifest.json", produced_by="assets")
+
+
+def pose_matrix(entity) -> np.ndarray:
+    return entity.pose.to_transformation_matrix()
+
+
+def yaw_pose(x: float, y: float, z: float, yaw: float, base_rotation=None) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    T = np.eye(4)
+    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    if base_rotation is not None:
+        T[:3, :3] = T[:3, :3] @ base_rotation
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def to_sapien_pose(T: np.ndarray) -> sapien.Pose:
+    return sapien.Pose(np.asarray(T, np.float64))
+
+
+class YodoTaskEnv(BaseEnv):
+    """A ManiSkill3 env on the cell; subclasses set ``category`` and implement the task hooks."""
+
+    SUPPORTED_ROBOTS = [AGENT_UID]
+    SUPPORTED_OBS_MODES = ("none", "state_dict")
+    category: str = ""
+    task_name: str = ""
+
+    def __init__(self, *args, task: TaskConfig | None = None, robot_uids=AGENT_UID, **kwargs):
+        self.task = task or TaskConfig()
+        self.episode: Episode | None = None
+        self._root, self._manifest = load_manifest(self.task.assets_dir, self.category)
+        self._instances = {e["name"]: e for e in self._manifest["instances"]}
+        self._camera = None
+        kwargs.setdefault("obs_mode", "none")
+        kwargs.setdefault("reward_mode", "sparse")
+        kwargs.setdefault("sim_backend", "physx_cpu")
+        kwargs.setdefault("render_backend", "none")
+        super().__init__(*args, robot_uids=robot_uids, reconfiguration_freq=1, **kwargs)
+
+    # ManiSkill hooks -------------------------------------------------------------------------
+    @property
+    def _default_sim_config(self):
+        return cell_physics(self.task.cell)
+
+    @property
+    def _default_sensor_configs(self):
+        return []
+
+    @property
+    def _default_human_render_camera_configs(self):
+        return []
+
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, sapien.Pose())
+
+    def _seeded_rng(self, salt: int) -> np.random.Generator:
+        return np.random.default_rng([int(self._episode_seed[0]), salt])
+
+    def _load_scene(self, options: dict):
+        options = options or {}
+        rng = self._seeded_rng(0)
+        instance = self._pick_instance(options.get("instance"), rng)
+        receptacle, tolerance = self.select_receptacle(instance, options)
+        scene = self.scene.sub_scenes[0]
+        self._scene = scene
+        self._table = add_table(scene, self.task.cell)
+        self.receptacle_actor = build_actor(scene, self._root, receptacle, body_type="static",
+                                            name="receptacle")
+        self.object_actor = build_actor(scene, self._root, instance, name="object")
+        self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
+        self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
+        self._load_task_extras(scene)
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        options = options or {}
+        rng = self._seeded_rng(1)
+        (rx0, rx1), (ry0, ry1) = self.task.receptacle_region_m
+        (ox0, ox1), (oy0, oy1) = self.task.object_region_m
+        rxy = options.get("receptacle_xy") or (rng.uniform(rx0, rx1), rng.uniform(ry0, ry1))
+        ryaw = options.get("receptacle_yaw", rng.uniform(-np.pi, np.pi))
+        oxy = options.get("object_xy") or (rng.uniform(ox0, ox1), rng.uniform(oy0, oy1))
+        oyaw = options.get("object_yaw", rng.uniform(-np.pi, np.pi))
+        world_T_receptacle = yaw_pose(rxy[0], rxy[1], 0.0, ryaw)
+        world_T_object = self.object_start_pose(oxy, oyaw)
+        self.receptacle_actor.pose = to_sapien_pose(world_T_receptacle)
+        self.object_actor.pose = to_sapien_pose(world_T_object)
+        self.episode.seed = int(self._episode_seed[0])
+        self.episode.world_T_receptacle = world_T_receptacle
+        self.episode.world_T_object0 = world_T_object
+        qpos = np.concatenate([HOME_QPOS, np.zeros(4), np.full(2, GripperSpec().half_stroke_m)])
+        self.agent.robot.set_qpos(torch.as_tensor(qpos[None], dtype=torch.float32))
+        self.agent.robot.set_qvel(torch.zeros((1, len(qpos))))
+        self._initialize_task_extras()
+        self._collision_impulse = 0.0
+
+    def evaluate(self) -> dict:
+        success, reason = self.verdict()
+        return dict(success=torch.tensor([success]), failure_reason=reason)
+
+    # Task hooks: each task defines select_receptacle(instance, options) -> (entry, tolerance_mm),
+    # object_start_pose(xy, yaw) -> 4x4 and verdict() -> (success, failure_reason or "").
+    def _load_task_extras(self, scene: sapien.Scene) -> None:
+        """Extra actors of a task (the spring)."""
+
+    def _initialize_task_extras(self) -> None:
+        """Place the extra actors once the receptacle is placed."""
+
+    # Helpers for subclasses and runners ------------------------------------------------------
+    def _pick_instance(self, name: str | None, rng) -> dict:
+        if name is None:
+            names = sorted(n for n, e in self._instances.items() if e["split"] == "test")
+            if not names:
+                raise ArtifactError(f"{self.category} manifest has no test instances")
+            return self._instances[names[int(rng.integers(len(names)))]]
+        if name not in self._instances:
+            raise YodoError(f"instance {name!r} is not in the {self.category} manifest "
+                            f"({self._root / 'manifest.json'}); known: "
+                            f"{', '.join(sorted(self._instances))}")
+        return self._instances[name]
+
+    def receptacles_for(self, instance: dict, kind: str) -> list[dict]:
+        return [r for r in self._manifest["receptacles"]
+                if r.get("for_instance") == instance["name"] and r["kind"] == kind]
+
+    def _add_obstacle(self, scene: sapien.Scene) -> sapien.Entity:
+        sx, sy, sz = self.task.obstacle_size_m
+        component = sapien.physx.PhysxRigidStaticComponent()
+        component.attach(sapien.physx.PhysxCollisionShapeBox(
+            half_size=[sx / 2, sy / 2, sz / 2], material=sapien.physx.get_default_material()))
+        entity = sapien.Entity()
+        entity.name = "obstacle"
+        entity.add_component(component)
+        cx, cy = self.task.obstacle_center_xy_m
+        entity.pose = sapien.Pose([cx, cy, sz / 2])
+        scene.add_entity(entity)
+        return entity
+
+    @property
+    def object_pose(self) -> np.ndarray:
+        return pose_matrix(self.object_actor)
+
+    @property
+    def receptacle_pose(self) -> np.ndarray:
+        return pose_matrix(self.receptacle_actor)
+
+    def object_in_receptacle_frame(self) -> np.ndarray:
+        return np.linalg.inv(self.receptacle_pose) @ self.object_pose
+
+    def gripper_touches_object(self) -> bool:
+        fingers = {self.agent.robot.links_map[n]._objs[0] for n in FINGER_LINKS}
+        body = self.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+        for contact in self._scene.physx_system.get_contacts():
+            bodies = {contact.bodies[0], contact.bodies[1]}
+            if body in bodies and bodies & fingers:
+                if any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
+                    return True
+        return False
+
+    def planning_obstacles(self) -> list[dict]:
+        """Ground-truth collision geometry of the cell (oracle only): table, receptacle, obstacle.
+
+        Each entry: {"name", "kind": "box" | "mesh", "world_T": 4x4, "size" | "mesh"}.
+        """
+        cell = self.task.cell
+        out = [dict(name="table", kind="box", world_T=pose_matrix(self._table),
+                    size=np.array(cell.table_size_m))]
+        hulls = [trimesh.load(self._root / rel, force="mesh", process=False).convex_hull
+                 for rel in self.episode.receptacle["collision"]]
+        out.append(dict(name="receptacle", kind="mesh", world_T=self.receptacle_pose,
+                        mesh=trimesh.util.concatenate(hulls)))
+        if self._obstacle is not None:
+            out.append(dict(name="obstacle", kind="box", world_T=pose_matrix(self._obstacle),
+                            size=np.array(self.task.obstacle_size_m)))
+        return out
+
+    def object_mesh(self) -> trimesh.Trimesh:
+        """The object's render mesh in its own frame (ground truth: oracle and scoring only)."""
+        path = self._root / self.episode.instance["mesh"]
+        if not path.is_file():
+            raise ArtifactError(f"missing mesh {path} (produced by rule 'assets')")
+        return trimesh.load(path, force="mesh")
+
+    def command(self, arm_q, opening_half_m: float) -> None:
+        """One control step towards arm joint targets and a finger target (pad half-opening)."""
+        action = np.concatenate([np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS)),
+                                 [opening_half_m]]).astype(np.float32)
+        self.step(action)
+
+    def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
+        """Keep the current arm targets for a while (settling after release)."""
+        q = self.agent.controller.controllers["arm"]._target_qpos
+        q = q[0].cpu().numpy() if q is not None else self.agent.arm_qpos()
+        if opening_half_m is None:
+            opening_half_m = float(self.agent.finger_qpos()[0])
+        for _ in range(max(1, round(seconds * self.task.cell.control_hz))):
+            self.command(q, opening_half_m)

@@ -1,0 +1,146 @@
+"""YODO-BatteryAssembly-v1: press a battery into a receptacle with a spring on one end (Sec. V-D).
+
+The spring is an axial spring with lateral bending compliance: a light plate (the spring's free
+end) is held to the receptacle's -x inner wall by a 6-DoF PhysX drive, stiff along nothing but
+springy along every axis. Its axial stiffness is the spring rate from the manifest; its lateral
+and bending stiffnesses are far lower, as for a coil spring, so a battery pushed in at an angle
+squeezes the spring sideways and the plate shows it.
+
+Success, after release and settling: the whole cell lies inside the receptacle (axis within 10
+degrees of the receptacle's long axis, every bounding-box corner within the inner walls and
+above the floor), the spring is compressed along its axis by at least ``MIN_COMPRESSION_M``,
+and the plate is neither displaced sideways by more than ``SPRING_LATERAL_LIMIT_M`` nor tilted
+more than ``SPRING_TILT_LIMIT_DEG``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+from mani_skill.utils.registration import register_env
+
+from yodo.sim.tasks.base import YodoTaskEnv, pose_matrix, to_sapien_pose, yaw_pose
+from yodo.sim.tasks.battery_standing import SIDE_DOWN
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+
+MM = 1e-3
+MIN_COMPRESSION_M = 2e-3
+SPRING_LATERAL_LIMIT_M = 1.0e-3
+SPRING_TILT_LIMIT_DEG = 15.0
+INSIDE_TOLERANCE_M = 0.5e-3
+PLATE_THICKNESS_M = 1e-3
+LATERAL_RATIO = 0.3  # lateral / axial stiffness of a short coil spring
+PLATE_MASS_KG = 2e-3
+
+
+def spring_state(tray_T_plate: np.ndarray, spring: dict) -> dict:
+    """Compression along the axis, lateral offset and tilt of the spring's free end."""
+    anchor, axis = np.asarray(spring["anchor_m"]), np.asarray(spring["axis"])
+    d = tray_T_plate[:3, 3] - anchor
+    along = float(d @ axis)
+    return dict(compression_m=spring["free_length_m"] - along,
+                lateral_m=float(np.linalg.norm(d - along * axis)),
+                tilt_deg=axis_angle_deg(tray_T_plate[:3, 0], axis))
+
+
+def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: dict,
+                             spring: dict) -> tuple[bool, str]:
+    p = tray["params"]
+    half_l, half_w = p["inner_length_mm"] / 2 * MM, p["inner_width_mm"] / 2 * MM
+    floor = p["floor_thickness_mm"] * MM
+    rim = floor + p["wall_height_mm"] * MM
+    c = corners_in(tray_T_battery, battery["bounds_m"])
+    # The box corners of a cylinder stick out of it; shrink their lateral test by that overshoot.
+    r = battery["extents_m"][0] / 2
+    slack = r * (np.sqrt(2) - 1) + INSIDE_TOLERANCE_M
+    centre = c.mean(axis=0)
+    if centre[2] < 0 or np.abs(centre[:2]).max() > max(half_l, half_w) + 0.02:
+        return False, "dropped"
+    if axis_angle_deg(tray_T_battery[:3, 2], [1, 0, 0], unsigned=True) > TILT_LIMIT_DEG:
+        return False, "tilted"
+    inside = (np.abs(c[:, 0]).max() <= half_l + INSIDE_TOLERANCE_M
+              and np.abs(c[:, 1]).max() <= half_w + slack
+              and c[:, 2].min() >= floor - INSIDE_TOLERANCE_M
+              and centre[2] <= rim)
+    if not inside:
+        return False, "outside"
+    if spring["lateral_m"] > SPRING_LATERAL_LIMIT_M or spring["tilt_deg"] > SPRING_TILT_LIMIT_DEG:
+        return False, "spring_sideways"
+    if spring["compression_m"] < MIN_COMPRESSION_M:
+        return False, "spring_not_compressed"
+    return True, ""
+
+
+@register_env("YODO-BatteryAssembly-v1", max_episode_steps=2000)
+class BatteryAssemblyEnv(YodoTaskEnv):
+    category = "battery"
+    task_name = "battery_assembly"
+
+    def select_receptacle(self, instance: dict, options: dict):
+        return self.receptacles_for(instance, "battery_tray")[0], None
+
+    def object_start_pose(self, xy, yaw) -> np.ndarray:
+        r = self.episode.instance["extents_m"][0] / 2
+        return yaw_pose(xy[0], xy[1], r, yaw, SIDE_DOWN)
+
+    @property
+    def spring(self) -> dict:
+        return self.episode.receptacle["params"]["spring"]
+
+    def _load_task_extras(self, scene: sapien.Scene) -> None:
+        s = self.spring
+        half = [PLATE_THICKNESS_M / 2, s["outer_diameter_m"] / 2, s["outer_diameter_m"] / 2]
+        body = sapien.physx.PhysxRigidDynamicComponent()
+        shape = sapien.physx.PhysxCollisionShapeBox(half_size=half,
+                                                    material=sapien.physx.get_default_material())
+        # The plate rides inside the tray: only the battery may push it, never the walls.
+        shape.set_collision_groups([1, 1, 1 << 28, 0])
+        body.attach(shape)
+        body.mass = PLATE_MASS_KG
+        body.disable_gravity = True
+        self.spring_plate = sapien.Entity()
+        self.spring_plate.name = "spring_plate"
+        self.spring_plate.add_component(body)
+        scene.add_entity(self.spring_plate)
+        for comp in self.receptacle_actor.components:
+            if isinstance(comp, sapien.physx.PhysxRigidStaticComponent):
+                for tray_shape in comp.collision_shapes:
+                    g = tray_shape.get_collision_groups()
+                    tray_shape.set_collision_groups([g[0], g[1], g[2] | 1 << 28, g[3]])
+        self._tray_body = self.receptacle_actor.find_component_by_type(
+            sapien.physx.PhysxRigidStaticComponent)
+
+    def _initialize_task_extras(self) -> None:
+        s = self.spring
+        anchor = np.eye(4)
+        anchor[:3, 3] = s["anchor_m"]
+        tray = self.episode.world_T_receptacle
+        rest = anchor.copy()
+        rest[0, 3] += s["free_length_m"]
+        self.spring_plate.pose = to_sapien_pose(tray @ rest)
+        drive = self._scene.create_drive(self._tray_body, to_sapien_pose(anchor),
+                                         self.spring_plate, sapien.Pose())
+        k = s["rate_n_per_m"]
+        damping = 2 * np.sqrt(k * PLATE_MASS_KG) * 5  # well over critical: no ringing
+        drive.set_drive_property_x(k, damping)
+        for setter in (drive.set_drive_property_y, drive.set_drive_property_z):
+            setter(LATERAL_RATIO * k, damping)
+        # Bending: a torque of k_lat * (L/2)^2 per radian, as for a cantilevered coil.
+        k_bend = LATERAL_RATIO * k * (s["free_length_m"] / 2) ** 2
+        for setter in (drive.set_drive_property_twist, drive.set_drive_property_swing):
+            setter(k_bend, k_bend * 0.05)
+        target = sapien.Pose([s["free_length_m"], 0.0, 0.0])
+        drive.set_drive_target(target)
+        self._spring_drive = drive
+
+    def spring_state(self) -> dict:
+        tray_T_plate = np.linalg.inv(self.receptacle_pose) @ pose_matrix(self.spring_plate)
+        return spring_state(tray_T_plate, self.spring)
+
+    def verdict(self) -> tuple[bool, str]:
+        ok, reason = battery_assembly_verdict(self.object_in_receptacle_frame(),
+                                              self.episode.instance, self.episode.receptacle,
+                                              self.spring_state())
+        if ok and self.gripper_touches_object():
+            return False, "not_released"
+        return ok, reason

@@ -1,0 +1,55 @@
+"""YODO-BatteryStanding-v1: stand a battery upright on a small cylindrical platform (Sec. V-C).
+
+The battery starts on its side on the table. Success, after release and settling: the cell's
+axis is within 10 degrees of vertical (either end down), its lowest point rests on the
+platform's top face, and its axis passes over the platform's top disc.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mani_skill.utils.registration import register_env
+
+from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+
+MM = 1e-3
+ON_TOP_TOLERANCE_M = 2e-3
+SIDE_DOWN = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # cell axis along world y
+
+
+def battery_standing_verdict(platform_T_battery: np.ndarray, battery: dict,
+                             platform: dict) -> tuple[bool, str]:
+    top = platform["params"]["height_mm"] * MM
+    radius = platform["params"]["diameter_mm"] / 2 * MM
+    tilt = axis_angle_deg(platform_T_battery[:3, 2], [0, 0, 1], unsigned=True)
+    lowest = float(corners_in(platform_T_battery, battery["bounds_m"])[:, 2].min())
+    centre = platform_T_battery[:3, :3] @ np.mean(battery["bounds_m"], axis=0) + platform_T_battery[:3, 3]
+    over = float(np.linalg.norm(centre[:2])) <= radius
+    if lowest < top - 5e-3:
+        return False, "dropped"
+    if tilt > TILT_LIMIT_DEG:
+        return False, "tilted"
+    if over and abs(lowest - top) <= ON_TOP_TOLERANCE_M:
+        return True, ""
+    return False, "dropped"
+
+
+@register_env("YODO-BatteryStanding-v1", max_episode_steps=2000)
+class BatteryStandingEnv(YodoTaskEnv):
+    category = "battery"
+    task_name = "battery_standing"
+
+    def select_receptacle(self, instance: dict, options: dict):
+        return self.receptacles_for(instance, "platform")[0], None
+
+    def object_start_pose(self, xy, yaw) -> np.ndarray:
+        r = self.episode.instance["extents_m"][0] / 2
+        return yaw_pose(xy[0], xy[1], r, yaw, SIDE_DOWN)
+
+    def verdict(self) -> tuple[bool, str]:
+        ok, reason = battery_standing_verdict(self.object_in_receptacle_frame(),
+                                              self.episode.instance, self.episode.receptacle)
+        if ok and self.gripper_touches_object():
+            return False, "not_released"
+        return ok, reason

@@ -1,0 +1,74 @@
+"""YODO-GearInsertion-v1: put a gear onto its shaft (paper Sec. V-E).
+
+Clearances are the manifest's shafts: 0.1, 0.5 and 5 mm diametral (3 mm where the bore is too
+small for 5). Success: the gear is released and its bore has passed over the shaft, i.e. the shaft
+runs through the hole: the gear's axis is within 10 degrees of the shaft's, the shaft axis passes
+inside the bore, and the gear's lowest point is at least ``PASSED_DEPTH_M`` below the shaft top.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mani_skill.utils.registration import register_env
+
+from yodo.errors import YodoError
+from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+
+MM = 1e-3
+PASSED_DEPTH_M = 3e-3
+DEFAULT_CLEARANCE_MM = 0.1
+
+
+def shaft_top_m(shaft: dict) -> float:
+    p = shaft["params"]
+    return (p["base_height_mm"] + p["shaft_length_mm"]) * MM
+
+
+def gear_verdict(shaft_T_gear: np.ndarray, gear: dict, shaft: dict) -> tuple[bool, str]:
+    """Success and failure reason of a gear pose in its shaft's frame (z up the shaft)."""
+    top = shaft_top_m(shaft)
+    bore_r = gear["params"]["bore_diameter_mm"] / 2 * MM
+    tilt = axis_angle_deg(shaft_T_gear[:3, 2], [0, 0, 1], unsigned=True)
+    lowest = float(corners_in(shaft_T_gear, gear["bounds_m"])[:, 2].min())
+    # Where the shaft axis pierces the gear's mid-plane, in the gear's frame: inside the bore?
+    gear_T_shaft = np.linalg.inv(shaft_T_gear)
+    mid = np.mean(np.asarray(gear["bounds_m"])[:, 2])
+    o, d = gear_T_shaft[:3, 3], gear_T_shaft[:3, 2]
+    axis_offset = np.inf if abs(d[2]) < 1e-6 else float(np.linalg.norm((o + d * (mid - o[2]) / d[2])[:2]))
+    threaded = axis_offset < bore_r
+    if threaded and tilt <= TILT_LIMIT_DEG and lowest <= top - PASSED_DEPTH_M:
+        return True, ""
+    if lowest < shaft["params"]["base_height_mm"] * MM and not threaded:
+        return False, "dropped"
+    if lowest >= top - PASSED_DEPTH_M - 1e-3 and np.linalg.norm(shaft_T_gear[:2, 3]) < 0.03:
+        return False, "stuck_on_top"
+    if tilt > TILT_LIMIT_DEG:
+        return False, "tilted"
+    return False, "dropped"
+
+
+@register_env("YODO-GearInsertion-v1", max_episode_steps=2000)
+class GearInsertionEnv(YodoTaskEnv):
+    category = "gear"
+    task_name = "gear_insertion"
+
+    def select_receptacle(self, instance: dict, options: dict):
+        clearance = float(options.get("clearance_mm", DEFAULT_CLEARANCE_MM))
+        shafts = self.receptacles_for(instance, "shaft")
+        for s in shafts:
+            if abs(s["params"]["nominal_clearance_mm"] - clearance) < 1e-9:
+                return s, clearance
+        known = sorted(s["params"]["nominal_clearance_mm"] for s in shafts)
+        raise YodoError(f"no shaft with clearance {clearance} mm for {instance['name']}; "
+                        f"its shafts have {', '.join(map(str, known))} mm")
+
+    def object_start_pose(self, xy, yaw) -> np.ndarray:
+        return yaw_pose(xy[0], xy[1], -self.episode.instance["bounds_m"][0][2], yaw)
+
+    def verdict(self) -> tuple[bool, str]:
+        ok, reason = gear_verdict(self.object_in_receptacle_frame(), self.episode.instance,
+                                  self.episode.receptacle)
+        if ok and self.gripper_touches_object():
+            return False, "not_released"
+        return ok, reason
