@@ -35,6 +35,12 @@ STAGES: dict[str, Stage] = {
         Stage("eval-nunocs", "NUNOCS 9D pose accuracy on held-out test instances in fresh scenes (metrics.json)",
               "eval_nunocs", "yodo.nunocs.evaluate:EvalNunocsConfig", "yodo.nunocs.evaluate:run_stage",
               "yodo.nunocs.evaluate:validate"),
+        Stage("oracle", "privileged ORACLE episodes of one task setting (ground truth; proves the task solvable)",
+              "oracle", "yodo.sim.oracle_stage:OracleStageConfig", "yodo.sim.oracle_stage:run_stage",
+              "yodo.sim.oracle_stage:validate"),
+        Stage("oracle-summary", "gather the oracle's settings into results/oracle/summary.json",
+              "oracle_summary", "yodo.sim.oracle_stage:OracleSummaryConfig", "yodo.sim.oracle_stage:summarize",
+              "yodo.sim.oracle_stage:validate_summary"),
     ]
 }
 
