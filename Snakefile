@@ -18,10 +18,12 @@ RESULTS = config["results_dir"]
 include: "workflow/rules/common.smk"
 include: "workflow/rules/assets.smk"
 include: "workflow/rules/nunocs.smk"
+include: "workflow/rules/oracle.smk"
 
 
 rule all:
     input:
         expand(f"{RESULTS}/assets/{{category}}", category=config["categories"]),
         expand(f"{RESULTS}/nunocs/{{category}}/metrics.json", category=config["categories"]),
+        f"{RESULTS}/oracle/summary.json",
     default_target: True

@@ -10,3 +10,11 @@ assets:
 nunocs:
   samples: 60        # synthetic training samples per category
   eval_samples: 20    # views of held-out test instances in fresh scenes
+oracle:
+  episodes: 1        # seeded episodes per setting of the privileged oracle (rule oracle)
+  settings:
+    - {task: gear_insertion, tolerance_mm: 0.1}
+    - {task: gear_insertion, tolerance_mm: 0.5}
+    - {task: gear_insertion, tolerance_mm: 5.0}   # 3 mm where the gear's bore is too small for 5
+    - {task: battery_standing}
+    - {task: battery_assembly}

@@ -47,4 +47,28 @@ properties:
         minimum: 1
         description: held-out test-instance views per category (rule datagen_eval)
     required: [samples, eval_samples]
-required: [results_dir, seed, profile, camera, categories, assets, nunocs]
+  oracle:
+    type: object
+    additionalProperties: false
+    properties:
+      episodes:
+        type: integer
+        minimum: 1
+        description: seeded episodes per task setting of the privileged oracle
+      settings:
+        type: array
+        minItems: 1
+        items:
+          type: object
+          additionalProperties: false
+          properties:
+            task:
+              type: string
+              enum: [gear_insertion, battery_standing, battery_assembly]
+            tolerance_mm:
+              type: number
+              exclusiveMinimum: 0
+              description: gear insertion only, the shaft's diametral clearance
+          required: [task]
+    required: [episodes, settings]
+required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle]

@@ -6,8 +6,11 @@
   KUKA controller compensates its own weight; the payload's weight still loads the drives).
 - The compliance device's four joints are not commanded: each is a spring-damper drive with a
   fixed target of 0, so contact forces deflect the gripper as the paper's device does.
-- The fingers follow one opening command (mimic controller); their drive is force-limited, so a
-  closed gripper squeezes with at most ``gripper_force_n`` per finger.
+- The fingers follow one opening command (mimic controller). Each finger is a soft spring to its
+  target, not a force-saturated drive: commanded closed, a finger squeezes with
+  ``gripper_stiffness`` x its opening, and the two forces only balance when the object sits
+  midway between the fingers. That centring is what the real gripper's rack-and-pinion coupling
+  does; with saturated forces the grasped object drifts sideways between the fingers.
 - The table top is the plane z = 0 of the world, which is also the robot's base frame.
 - The camera is statically mounted; ``world_T_camera`` is its calibration to the robot base.
 
@@ -46,14 +49,14 @@ class CellConfig:
     arm_stiffness: float = 1e5  # N m / rad: a position-controlled KUKA barely yields
     arm_damping: float = 2e3
     arm_force_limit: float = 300.0
-    gripper_stiffness: float = 1e4  # N / m
-    gripper_damping: float = 200.0
-    gripper_force_n: float = 60.0
+    gripper_stiffness: float = 3000.0  # N / m: 63 N on a 42 mm gear, 16 N on an AAA cell
+    gripper_damping: float = 60.0
+    gripper_force_limit_n: float = 200.0
     # Passive compliance device: lateral N/m and tilt N m/rad springs with their dampers.
     compliance_lateral_stiffness: float = 3000.0
     compliance_lateral_damping: float = 30.0
-    compliance_tilt_stiffness: float = 30.0
-    compliance_tilt_damping: float = 0.3
+    compliance_tilt_stiffness: float = 300.0
+    compliance_tilt_damping: float = 3.0
     pad_friction: float = 1.0
     table_size_m: tuple[float, float, float] = (1.4, 1.2, 0.05)
     table_center_xy_m: tuple[float, float] = (0.45, 0.0)
@@ -127,7 +130,7 @@ class YodoIIWAHandE(BaseAgent):
                                          normalize_action=False)
         gripper = PDJointPosMimicControllerConfig(
             list(FINGER_JOINTS), 0.0, self.spec.half_stroke_m, c.gripper_stiffness,
-            c.gripper_damping, c.gripper_force_n, normalize_action=False,
+            c.gripper_damping, c.gripper_force_limit_n, normalize_action=False,
             mimic={FINGER_JOINTS[1]: {"joint": FINGER_JOINTS[0]}})
         return dict(pd_joint_pos=dict(arm=arm, gripper=gripper))
 

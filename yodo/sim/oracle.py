@@ -59,6 +59,7 @@ def pose(R: np.ndarray, p) -> np.ndarray:
 
 
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
+STANDING_TILT = np.radians(45.0)
 
 
 class Oracle:
@@ -134,6 +135,25 @@ class Oracle:
             q = res.q
             self._send(q)
 
+    def align(self, world_T_obj_goal: np.ndarray, *, tolerance_m: float = 1e-5,
+              iterations: int = 6) -> None:
+        """Servo the TCP until the object's true pose reaches the goal (before contact).
+
+        With X the unknown hand-to-object transform, including the compliance device's
+        deflection: object = FK(q) X, so the TCP that puts the object at the goal is
+        goal inv(object) FK(q).
+        """
+        for _ in range(iterations):
+            self.env.hold(0.1, self._opening)
+            obj = self.env.object_pose
+            if np.linalg.norm(obj[:3, 3] - world_T_obj_goal[:3, 3]) < tolerance_m:
+                return
+            tcp = world_T_obj_goal @ np.linalg.inv(obj) @ self.arm.fk(self._q_cmd)
+            res = self._ik(tcp, self._q_cmd)
+            if not res.success:
+                raise PolicyFailure("planning_failed", "alignment step left the workspace")
+            self._send(res.q)
+
     def gripper(self, opening: float, seconds: float) -> None:
         for _ in range(max(1, round(seconds / self.dt))):
             self._send(self._q_cmd, opening)
@@ -156,11 +176,17 @@ class Oracle:
 
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg
-        world_T_obj = env.object_pose
-        grasp = self.grasp_pose(world_T_obj)  # world_T_tcp
-        pre = grasp.copy()
-        pre[2, 3] += cfg.pregrasp_height_m
-        self.move_free(pre, self._checker())
+        checker = self._checker()
+        for grasp in self.grasp_poses(env.object_pose):
+            pre = grasp.copy()
+            pre[2, 3] += cfg.pregrasp_height_m
+            # The grasp itself touches the table's safety margin: only the pregrasp is checked.
+            if (self._ik(pre, self._q_cmd, checker=checker, restarts=10).success
+                    and self._ik(grasp, self._q_cmd, restarts=10).success):
+                break
+        else:
+            raise PolicyFailure("planning_failed", "no reachable grasp")
+        self.move_free(pre, checker)
         self.move_line(grasp, cfg.speed_m_s)
         self.gripper(0.0, cfg.grasp_close_s)
         lift = self.arm.fk(self._q_cmd)
@@ -185,41 +211,55 @@ class Oracle:
         env.hold(0.3, self._opening)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
-        for k, wp in enumerate(waypoints[1:], start=1):
-            speed = cfg.speed_m_s if k == 1 else cfg.insert_speed_m_s
-            self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), speed)
+        approach, *through = waypoints[1:]
+        self.move_line(world_T_rec @ approach @ np.linalg.inv(tcp_T_obj), cfg.speed_m_s)
+        self.align(world_T_rec @ approach)
+        tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        for wp in through:
+            self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), cfg.insert_speed_m_s)
         self.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self._q_cmd)
         up[2, 3] += cfg.keypose_distance_m
         self.move_line(up, cfg.speed_m_s)
 
     # --- task knowledge -----------------------------------------------------------------------
-    def grasp_pose(self, world_T_obj: np.ndarray) -> np.ndarray:
-        """Top-down, fingers across the object: a gear across its rim, a battery at its middle."""
+    def grasp_poses(self, world_T_obj: np.ndarray) -> list[np.ndarray]:
+        """Candidate world_T_tcp grasps: fingers across the object's middle (a gear's rim, a
+        battery's diameter), the TCP as low as the fingertips allow.
+
+        To stand a battery up, the hand must end with the cell's axis vertical. From a top-down
+        grasp that means a horizontal gripper, whose wrist then hits the table; so the standing
+        task grasps with the gripper tilted by ``STANDING_TILT`` about its closing axis (the
+        pads stay on the cell's sides) and ends tilted the other way.
+        """
         inst = self.env.episode.instance
-        lo, hi = np.asarray(inst["bounds_m"])
-        pad_half = self.spec.pad_height_m / 2
+        centre = world_T_obj[:3, :3] @ np.mean(inst["bounds_m"], axis=0) + world_T_obj[:3, 3]
         if self.env.category == "gear":
-            centre = world_T_obj[:3, :3] @ ((lo + hi) / 2) + world_T_obj[:3, 3]
-            height = max(centre[2], pad_half + 1.5 * MM)
             yaw = 0.0
         else:
-            centre = world_T_obj[:3, :3] @ ((lo + hi) / 2) + world_T_obj[:3, 3]
-            height = max(centre[2], pad_half + 1.5 * MM)
             axis = world_T_obj[:3, 2]
-            yaw = np.arctan2(axis[1], axis[0])  # fingers close across the cell's axis
-        R = _rot("z", yaw) @ TOOL_DOWN
-        return pose(R, [centre[0], centre[1], height])
+            yaw = float(np.arctan2(axis[1], axis[0]))  # fingers close across the cell's axis
+        tilts = [STANDING_TILT, -STANDING_TILT] if self.env.task_name == "battery_standing" else [0.0]
+        out = []
+        for tilt in tilts:
+            # Lowest fingertip corner above the table by 1.5 mm.
+            reach = (self.spec.pad_height_m / 2 * np.cos(tilt)
+                     + self.spec.finger_size_m[0] / 2 * abs(np.sin(tilt)))
+            R = _rot("z", yaw) @ TOOL_DOWN @ _rot("y", tilt)
+            out.append(pose(R, [centre[0], centre[1], max(centre[2], reach + 1.5 * MM)]))
+        return out
 
     def goal_rotations(self) -> list[np.ndarray]:
         """Final object orientations in the receptacle frame, nearest the carried one first."""
         env = self.env
         rec_T_obj = np.linalg.inv(env.receptacle_pose) @ env.object_pose
         x = rec_T_obj[:3, 0]
-        up = _rot("z", float(np.arctan2(x[1], x[0])))
-        if env.task_name == "battery_standing":
-            return [up, up @ _rot("x", np.pi)]
-        return [up]
+        yaw = float(np.arctan2(x[1], x[0]))
+        # The object is symmetric about its axis: any yaw is a goal; try the carried one first.
+        ups = [_rot("z", yaw + d) for d in np.radians([0, 45, -45, 90, -90, 135, -135, 180])]
+        if env.task_name == "battery_standing":  # either end down
+            return [R for up in ups for R in (up, up @ _rot("x", np.pi))]
+        return ups
 
     def insertion_waypoints(self, R: np.ndarray) -> list[np.ndarray]:
         """Object poses in the receptacle frame: keypose, approach, then through contact."""

@@ -3,7 +3,9 @@
 Clearances are the manifest's shafts: 0.1, 0.5 and 5 mm diametral (3 mm where the bore is too
 small for 5). Success: the gear is released and its bore has passed over the shaft, i.e. the shaft
 runs through the hole: the gear's axis is within 10 degrees of the shaft's, the shaft axis passes
-inside the bore, and the gear's lowest point is at least ``PASSED_DEPTH_M`` below the shaft top.
+inside the bore, and the bore's lower opening (the lower end of the gear's axis inside the part)
+is at least ``PASSED_DEPTH_M`` below the shaft top. A tilted gear's rim may dip lower than that;
+it does not count.
 """
 
 from __future__ import annotations
@@ -31,17 +33,20 @@ def gear_verdict(shaft_T_gear: np.ndarray, gear: dict, shaft: dict) -> tuple[boo
     bore_r = gear["params"]["bore_diameter_mm"] / 2 * MM
     tilt = axis_angle_deg(shaft_T_gear[:3, 2], [0, 0, 1], unsigned=True)
     lowest = float(corners_in(shaft_T_gear, gear["bounds_m"])[:, 2].min())
+    lo_z, hi_z = np.asarray(gear["bounds_m"])[:, 2]
+    bore_ends = shaft_T_gear[:3, :3] @ np.array([[0, 0, lo_z], [0, 0, hi_z]]).T
+    bore_bottom = float((bore_ends[2] + shaft_T_gear[2, 3]).min())
     # Where the shaft axis pierces the gear's mid-plane, in the gear's frame: inside the bore?
     gear_T_shaft = np.linalg.inv(shaft_T_gear)
     mid = np.mean(np.asarray(gear["bounds_m"])[:, 2])
     o, d = gear_T_shaft[:3, 3], gear_T_shaft[:3, 2]
     axis_offset = np.inf if abs(d[2]) < 1e-6 else float(np.linalg.norm((o + d * (mid - o[2]) / d[2])[:2]))
     threaded = axis_offset < bore_r
-    if threaded and tilt <= TILT_LIMIT_DEG and lowest <= top - PASSED_DEPTH_M:
+    if threaded and tilt <= TILT_LIMIT_DEG and bore_bottom <= top - PASSED_DEPTH_M:
         return True, ""
     if lowest < shaft["params"]["base_height_mm"] * MM and not threaded:
         return False, "dropped"
-    if lowest >= top - PASSED_DEPTH_M - 1e-3 and np.linalg.norm(shaft_T_gear[:2, 3]) < 0.03:
+    if bore_bottom > top - PASSED_DEPTH_M and np.linalg.norm(shaft_T_gear[:2, 3]) < 0.03:
         return False, "stuck_on_top"
     if tilt > TILT_LIMIT_DEG:
         return False, "tilted"
