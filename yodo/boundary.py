@@ -10,7 +10,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-POLICY_SIDE = ("perception", "policy", "nunocs", "demo")
+POLICY_SIDE = ("perception", "policy", "nunocs", "demo", "planning", "robot")
 FORBIDDEN = "yodo.sim"
 
 
