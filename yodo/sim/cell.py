@@ -47,7 +47,7 @@ class CellConfig:
     physics: PhysicsConfig = field(default_factory=lambda: PhysicsConfig(timestep_s=2e-3))
     control_hz: int = 50
     arm_stiffness: float = 1e5  # N m / rad: a position-controlled KUKA barely yields
-    arm_damping: float = 2e3
+    arm_damping: float = 500.0  # near critical; more lags the targets (targets carry no velocity)
     arm_force_limit: float = 300.0
     gripper_stiffness: float = 3000.0  # N / m: 63 N on a 42 mm gear, 16 N on an AAA cell
     gripper_damping: float = 60.0

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from yodo.planning.rrt import PlannerConfig, plan, time_parameterize
+from yodo.planning.rrt import PlannerConfig, plan
+from yodo.planning.trajectory import time_parameterize
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle
 from yodo.robot.kinematics import ArmModel, IKConfig
@@ -96,7 +97,7 @@ class Oracle:
         return checker
 
     def _ik(self, world_T_tcp, q_seed, *, checker=None, restarts=0):
-        cfg = IKConfig(restarts=restarts, max_iterations=60)
+        cfg = IKConfig(restarts=restarts, max_iterations=150)
         if checker is None:
             return self.arm.ik(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed, config=cfg)
         return checker.ik_collision_free(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed,
@@ -113,8 +114,9 @@ class Oracle:
         self.stats["plan_s"].append(result.plan_s)
         if not result.success:
             raise PolicyFailure("planning_failed", result.reason)
-        traj = time_parameterize(result.path, self.arm.velocity_limits * 0.5,
-                                 self.arm.acceleration_limits * 0.5, self.dt)
+        traj = time_parameterize(result.path, control_period_s=self.dt,
+                                 velocity_limits=self.arm.velocity_limits * 0.5,
+                                 acceleration_limits=self.arm.acceleration_limits * 0.5)
         for q in traj.q[1:]:
             self._send(q)
 
@@ -163,29 +165,65 @@ class Oracle:
         env = self.env
         t0, sim0 = time.perf_counter(), env.elapsed_steps.item() * self.dt
         self._q_cmd = env.agent.arm_qpos()
-        reason = ""
+        detail = ""
         try:
             self._solve()
             env.hold(env.task.settle_s)
             ok, reason = env.verdict()
         except PolicyFailure as failure:
-            ok, reason = False, failure.reason
+            ok, reason, detail = False, failure.reason, str(failure)
         sim_s = env.elapsed_steps.item() * self.dt - sim0
-        return dict(success=bool(ok), failure_reason=reason, sim_s=sim_s,
+        return dict(success=bool(ok), failure_reason=reason, failure_detail=detail, sim_s=sim_s,
                     wall_s=time.perf_counter() - t0, plan_s=list(self.stats["plan_s"]))
+
+    def _goal(self, tcp_T_obj: np.ndarray, checker: CollisionChecker):
+        """(waypoints, keypose TCP) of the first goal orientation whose keypose is reachable.
+
+        The goal is symmetric (yaw about the object's axis; a standing battery on either end):
+        candidates are tried nearest the hand's current orientation first.
+        """
+        world_T_rec = self.env.receptacle_pose
+        now = self.arm.fk(self._q_cmd)[:3, :3]
+        options = []
+        for R in self.goal_rotations():
+            waypoints = self.insertion_waypoints(R, tcp_T_obj)  # receptacle_T_object
+            key_tcp = world_T_rec @ waypoints[0] @ np.linalg.inv(tcp_T_obj)
+            turn = Rotation.from_matrix(now.T @ key_tcp[:3, :3]).magnitude()
+            options.append((turn, waypoints, key_tcp))
+        # Past the keypose the object touches the receptacle by design, so the rest of the way
+        # is only checked against the table (the wrist must stay clear of it).
+        table = CollisionChecker(self.arm, [o for o in checker.obstacles if o.name == "table"],
+                                 margin_m=0.002)
+        for _, waypoints, key_tcp in sorted(options, key=lambda o: o[0]):
+            key = self._ik(key_tcp, self._q_cmd, checker=checker, restarts=10)
+            if not key.success:
+                continue
+            q, clear = key.q, True
+            for wp in waypoints[1:]:
+                step = self._ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
+                if not step.success or table.in_collision(step.q):
+                    clear = False
+                    break
+                q = step.q
+            if clear:
+                return waypoints, key_tcp
+        return None
 
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg
         checker = self._checker()
+        mesh = env.object_mesh()
         for grasp in self.grasp_poses(env.object_pose):
             pre = grasp.copy()
             pre[2, 3] += cfg.pregrasp_height_m
             # The grasp itself touches the table's safety margin: only the pregrasp is checked.
+            expected = np.linalg.inv(grasp) @ env.object_pose
             if (self._ik(pre, self._q_cmd, checker=checker, restarts=10).success
-                    and self._ik(grasp, self._q_cmd, restarts=10).success):
+                    and self._ik(grasp, self._q_cmd, restarts=10).success
+                    and self._goal(expected, self._checker(attached=(mesh, expected)))):
                 break
         else:
-            raise PolicyFailure("planning_failed", "no reachable grasp")
+            raise PolicyFailure("planning_failed", "no grasp with a reachable goal")
         self.move_free(pre, checker)
         self.move_line(grasp, cfg.speed_m_s)
         self.gripper(0.0, cfg.grasp_close_s)
@@ -195,32 +233,46 @@ class Oracle:
 
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         world_T_rec = env.receptacle_pose
-        checker = self._checker(attached=(env.object_mesh(), tcp_T_obj))
-        waypoints = None
-        # The goal is symmetric (yaw about the axis, and for a standing battery either end
-        # down): take the first goal orientation whose keypose has a collision-free IK.
-        for R in self.goal_rotations():
-            candidate = self.insertion_waypoints(R)  # receptacle_T_object; [0] is the keypose
-            key_tcp = world_T_rec @ candidate[0] @ np.linalg.inv(tcp_T_obj)
-            if self._ik(key_tcp, self._q_cmd, checker=checker, restarts=10).success:
-                waypoints = candidate
-                break
-        if waypoints is None:
+        checker = self._checker(attached=(mesh, tcp_T_obj))
+        goal = self._goal(tcp_T_obj, checker)
+        if goal is None:
             raise PolicyFailure("planning_failed", "no reachable goal orientation")
+        waypoints, key_tcp = goal
         self.move_free(key_tcp, checker)
         env.hold(0.3, self._opening)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         approach, *through = waypoints[1:]
         self.move_line(world_T_rec @ approach @ np.linalg.inv(tcp_T_obj), cfg.speed_m_s)
-        self.align(world_T_rec @ approach)
-        tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        if env.task_name != "battery_assembly":  # the tight fits: servo out the last error
+            self.align(world_T_rec @ approach)
+            tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         for wp in through:
             self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), cfg.insert_speed_m_s)
         self.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self._q_cmd)
         up[2, 3] += cfg.keypose_distance_m
         self.move_line(up, cfg.speed_m_s)
+        if env.task_name == "battery_assembly":
+            self._press_battery()
+
+    def _press_battery(self) -> None:
+        """Closed fingers press the released cell down into the tray, over its seated pose."""
+        ep, cfg = self.env.episode, self.cfg
+        tray, spring = ep.receptacle["params"], ep.receptacle["params"]["spring"]
+        d, length = ep.instance["extents_m"][0], ep.instance["extents_m"][2]
+        top = (tray["floor_thickness_mm"] * MM) + d
+        centre_x = spring["anchor_m"][0] + spring["seated_length_m"] + length / 2
+        tip = self.spec.pad_height_m / 2  # the TCP sits this far above the fingertips
+        self.gripper(0.0, cfg.release_s)
+        R = _rot("z", np.pi / 2) @ TOOL_DOWN  # fingers closed across the tray's long axis
+        world_T_rec = self.env.receptacle_pose
+        for x in (centre_x + length / 4, centre_x - length / 4):
+            above = world_T_rec @ pose(R, [x, 0.0, top + tip + 20 * MM])
+            press = world_T_rec @ pose(R, [x, 0.0, top + tip - 0.5 * MM])
+            self.move_line(above, cfg.speed_m_s)
+            self.move_line(press, cfg.insert_speed_m_s)
+            self.move_line(above, cfg.speed_m_s)
 
     # --- task knowledge -----------------------------------------------------------------------
     def grasp_poses(self, world_T_obj: np.ndarray) -> list[np.ndarray]:
@@ -233,7 +285,11 @@ class Oracle:
         pads stay on the cell's sides) and ends tilted the other way.
         """
         inst = self.env.episode.instance
-        centre = world_T_obj[:3, :3] @ np.mean(inst["bounds_m"], axis=0) + world_T_obj[:3, 3]
+        middle = np.mean(inst["bounds_m"], axis=0)
+        if self.env.task_name == "battery_assembly":
+            # Near the nub end, so the fingers stay above the walls while the flat end goes in.
+            middle[2] = inst["bounds_m"][1][2] - self.spec.finger_size_m[0] / 2 - 1 * MM
+        centre = world_T_obj[:3, :3] @ middle + world_T_obj[:3, 3]
         if self.env.category == "gear":
             yaw = 0.0
         else:
@@ -250,30 +306,70 @@ class Oracle:
         return out
 
     def goal_rotations(self) -> list[np.ndarray]:
-        """Final object orientations in the receptacle frame, nearest the carried one first."""
+        """Final object orientations in the receptacle frame (its symmetric copies)."""
         env = self.env
-        rec_T_obj = np.linalg.inv(env.receptacle_pose) @ env.object_pose
-        x = rec_T_obj[:3, 0]
-        yaw = float(np.arctan2(x[1], x[0]))
-        # The object is symmetric about its axis: any yaw is a goal; try the carried one first.
-        ups = [_rot("z", yaw + d) for d in np.radians([0, 45, -45, 90, -90, 135, -135, 180])]
+        yaws = np.radians(np.arange(0, 360, 45))
+        # The object is symmetric about its own axis: any rotation about it is a goal.
+        if env.task_name == "battery_assembly":  # lying along the tray, flat end at the spring
+            lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+            return [lying @ _rot("z", a) for a in yaws]
+        ups = [_rot("z", a) for a in yaws]
         if env.task_name == "battery_standing":  # either end down
             return [R for up in ups for R in (up, up @ _rot("x", np.pi))]
         return ups
 
-    def insertion_waypoints(self, R: np.ndarray) -> list[np.ndarray]:
+    def insertion_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
         """Object poses in the receptacle frame: keypose, approach, then through contact."""
         env, d = self.env, self.cfg.keypose_distance_m
         ep = env.episode
+        if env.task_name == "battery_assembly":
+            return self._assembly_waypoints(R, tcp_T_obj)
         # Height of the object's origin above its lowest point in orientation R.
         rise = -(box_corners(ep.instance["bounds_m"]) @ R.T)[:, 2].min()
         if env.task_name == "gear_insertion":
             p = ep.receptacle["params"]
             top = (p["base_height_mm"] + p["shaft_length_mm"]) * MM
             levels = [top + d, top + 2 * MM, p["base_height_mm"] * MM + 1 * MM]
-        elif env.task_name == "battery_standing":
+        else:
             top = ep.receptacle["params"]["height_mm"] * MM
             levels = [top + d, top + 10 * MM, top + 0.5 * MM]
-        else:
-            raise PolicyFailure("planning_failed", f"the oracle has no plan for {env.task_name}")
         return [pose(R, [0.0, 0.0, z + rise]) for z in levels]
+
+    def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
+        """Tilted, flat end first: over the spring, push it to below its seated length, then
+        lower the far end as far as the fingers clear the tray walls, and let go there: the cell
+        drops into the tray and the spring seats it against the far wall.
+
+        The object's origin is the centre of the flat (negative) end; its z axis runs to the nub.
+        """
+        ep, d = self.env.episode, self.cfg.keypose_distance_m
+        tray, spring = ep.receptacle["params"], ep.receptacle["params"]["spring"]
+        r = ep.instance["extents_m"][0] / 2
+        floor, rim = tray["floor_thickness_mm"] * MM, (tray["floor_thickness_mm"] + tray["wall_height_mm"]) * MM
+        anchor_x = spring["anchor_m"][0]
+
+        def at(theta: float, x_flat: float, lift: float = 0.0) -> np.ndarray:
+            Rt = _rot("y", -theta) @ R  # the nub end up by theta
+            z_flat = floor + r * np.cos(theta) + 0.5 * MM
+            return pose(Rt, [x_flat, 0.0, z_flat + lift])
+
+        def fingertips_clear(theta: float) -> bool:
+            T = at(theta, anchor_x) @ np.linalg.inv(tcp_T_obj)  # receptacle_T_tcp
+            return bool((self._fingertip_corners() @ T[:3, :3].T + T[:3, 3])[:, 2].min()
+                        >= rim + 2 * MM)
+
+        thetas = np.radians(np.arange(5, 61, 1))
+        release = next((t for t in thetas if fingertips_clear(t)), thetas[-1])
+        push = min(release + np.radians(5), np.radians(60))
+        # The tilted flat end's upper rim reaches r sin(theta) back towards the spring.
+        x_out = anchor_x + spring["free_length_m"] + r * np.sin(push) + 2 * MM
+        x_in = anchor_x + spring["seated_length_m"] - 1 * MM
+        return [at(push, x_out, d), at(push, x_out), at(push, x_in), at(release, x_in)]
+
+    def _fingertip_corners(self) -> np.ndarray:
+        """Corners of both finger tips in the TCP frame, fingers closed on the object."""
+        fx, fy, _ = self.spec.finger_size_m
+        q = float(np.max(self.env.agent.finger_qpos()))
+        tip = self.spec.pad_height_m / 2
+        return np.array([[sx * fx / 2, sy * w, tip] for sx in (-1, 1) for sy in (-1, 1)
+                         for w in (q, q + fy)])

@@ -105,7 +105,8 @@ def run_setting(cfg: OracleStageConfig) -> dict:
                                           seed=seed))
         result = oracle.run()
         records.append(dict(episode=k, seed=seed, instance=options["instance"],
-                            receptacle=env.episode.receptacle["name"], **result))
+                            receptacle=env.episode.receptacle["name"],
+                            clearance_mm=env.episode.receptacle.get("clearance_mm"), **result))
         log.info("%s tol=%s episode %d/%d %s: %s%s (%.1f s sim, %.1f s wall)", cfg.task,
                  cfg.tolerance_mm, k + 1, cfg.episodes, options["instance"],
                  "success" if result["success"] else "failure",

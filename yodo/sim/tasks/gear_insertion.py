@@ -1,7 +1,8 @@
 """YODO-GearInsertion-v1: put a gear onto its shaft (paper Sec. V-E).
 
-Clearances are the manifest's shafts: 0.1, 0.5 and 5 mm diametral (3 mm where the bore is too
-small for 5). Success: the gear is released and its bore has passed over the shaft, i.e. the shaft
+Clearances are the manifest's shafts, chosen by their nominal clearance: 0.1, 0.5 and 5 mm
+diametral. Where a bore is too small for 5, the "5 mm" shaft's real clearance is 3 mm (the
+manifest's ``clearance_mm``; trial records carry it). Success: the gear is released and its bore has passed over the shaft, i.e. the shaft
 runs through the hole: the gear's axis is within 10 degrees of the shaft's, the shaft axis passes
 inside the bore, and the bore's lower opening (the lower end of the gear's axis inside the part)
 is at least ``PASSED_DEPTH_M`` below the shaft top. A tilted gear's rim may dip lower than that;
