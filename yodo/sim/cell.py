@@ -16,8 +16,10 @@
 
 Physics settings (``cell_physics``): PhysX CPU, TGS with 20/2 iterations, rest offset 0,
 contact offset 1 mm, friction 0.5 and SAT contacts, as in ``yodo.sim.physics`` (see there for
-why), but a 2 ms step. At 2 ms a gear still slides over a 0.1 mm shaft (the contact offset
-generates contacts before touch), and the cell runs several times faster than at 1 ms.
+why), but a 4 ms step. Measured with the oracle: at 4 ms a gear still slides over its 0.1 mm
+shaft (the 1 mm contact offset generates contacts before touch), and the cell runs about four
+times faster than at 1 ms. Fewer iterations (12) at 4 ms let the thinnest gear slip out of the
+grasp while the arm swings it; 20 hold it.
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ HOME_QPOS = np.array([0.0, 0.35, 0.0, -1.75, 0.0, 1.05, 0.0])
 
 @dataclass
 class CellConfig:
-    physics: PhysicsConfig = field(default_factory=lambda: PhysicsConfig(timestep_s=2e-3))
+    physics: PhysicsConfig = field(default_factory=lambda: PhysicsConfig(
+        timestep_s=4e-3, solver_position_iterations=20, solver_velocity_iterations=2))
     control_hz: int = 50
     arm_stiffness: float = 1e5  # N m / rad: a position-controlled KUKA barely yields
     arm_damping: float = 500.0  # near critical; more lags the targets (targets carry no velocity)

@@ -70,7 +70,7 @@ def validate_summary(cfg: OracleSummaryConfig) -> None:
     require(len(cfg.inputs) > 0, "inputs", "needs at least one per-setting JSON of `yodo oracle`")
 
 
-def make_env(task: str, *, assets_dir: str, obstacle: bool = False):
+def make_env(task: str, *, assets_dir: str, obstacle: bool = False, cell=None):
     """The task's ManiSkill env (unwrapped), with one clear error for an unknown task."""
     import gymnasium as gym
 
@@ -80,7 +80,10 @@ def make_env(task: str, *, assets_dir: str, obstacle: bool = False):
 
     if task not in TASK_IDS:
         raise YodoError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
-    env = gym.make(TASK_IDS[task], task=TaskConfig(assets_dir=assets_dir, obstacle=obstacle))
+    task_cfg = TaskConfig(assets_dir=assets_dir, obstacle=obstacle)
+    if cell is not None:
+        task_cfg.cell = cell
+    env = gym.make(TASK_IDS[task], task=task_cfg)
     return env.unwrapped
 
 

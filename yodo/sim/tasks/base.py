@@ -249,10 +249,15 @@ class YodoTaskEnv(BaseEnv):
         return trimesh.load(path, force="mesh")
 
     def command(self, arm_q, opening_half_m: float) -> None:
-        """One control step towards arm joint targets and a finger target (pad half-opening)."""
+        """One control step towards arm joint targets and a finger target (pad half-opening).
+
+        Unlike ``step`` it skips the per-step observation, reward and success check, which
+        cost more than the physics; runners call ``verdict()`` when they need it.
+        """
         action = np.concatenate([np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS)),
                                  [opening_half_m]]).astype(np.float32)
-        self.step(action)
+        self._step_action(torch.as_tensor(action[None]))
+        self._elapsed_steps += 1
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
         """Keep the current arm targets for a while (settling after release)."""
