@@ -49,6 +49,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "camera": ("yodo.bench.camera:run", "ray-casting camera ms per 640x480 gray+depth frame, one core"),
     "tracker": ("yodo.bench.tracker:run", "model-free 6-DoF tracker on synthetic RGBD sequences"),
     "nunocs": ("yodo.bench.nunocs:run", "datagen samples/s, NUNOCS training samples/s and inference ms"),
+    "sim": ("yodo.bench.sim:run", "real-time factor of the full cell (oracle episodes) and RRT* plan time, one core"),
     "planner": ("yodo.bench.planner:run", "joint-space RRT*-family plan time and success around a wall, collision-check us, IK ms"),
 }
 

@@ -46,7 +46,7 @@ class TaskConfig:
     receptacle_region_m: tuple[tuple[float, float], tuple[float, float]] = ((0.45, 0.62),
                                                                             (0.12, 0.28))
     obstacle: bool = False  # a wall between the object's and the receptacle's regions (Fig. 5d)
-    obstacle_size_m: tuple[float, float, float] = (0.30, 0.02, 0.25)
+    obstacle_size_m: tuple[float, float, float] = (0.30, 0.02, 0.20)  # below the home pose
     obstacle_center_xy_m: tuple[float, float] = (0.53, -0.03)
     settle_s: float = 2.0  # the paper's checks run after release and settling
     cell: CellConfig = field(default_factory=CellConfig)

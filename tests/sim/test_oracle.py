@@ -1,0 +1,52 @@
+"""The privileged oracle solves the tasks it is meant to prove solvable, and fails cleanly."""
+
+from __future__ import annotations
+
+import pytest
+
+from yodo.errors import YodoError
+from yodo.sim.oracle import Oracle, OracleConfig
+from yodo.sim.oracle_stage import make_env
+from yodo.sim.tasks.base import FAILURE_REASONS
+
+
+@pytest.fixture(scope="module")
+def assets_dir(built_assets, tmp_path_factory):
+    root = tmp_path_factory.mktemp("oracle_assets")
+    for category, (manifest_dir, _) in built_assets.items():
+        (root / category).symlink_to(manifest_dir)
+    return str(root)
+
+
+@pytest.mark.parametrize("task,options", [
+    ("gear_insertion", dict(instance="gear3", clearance_mm=0.1)),
+    ("battery_standing", dict(instance="battery4")),
+])
+def test_oracle_solves_one_episode(assets_dir, task, options):
+    env = make_env(task, assets_dir=assets_dir)
+    env.reset(seed=11, options=options)
+    result = Oracle(env, OracleConfig(seed=11)).run()
+    assert result["success"], result
+    assert result["sim_s"] > 5 and result["plan_s"]
+    env.close()
+
+
+def test_battery_assembly_episode_ends_with_a_verdict(assets_dir):
+    env = make_env("battery_assembly", assets_dir=assets_dir)
+    env.reset(seed=3, options=dict(instance="battery5"))
+    result = Oracle(env, OracleConfig(seed=3)).run()
+    assert result["success"] or result["failure_reason"] in FAILURE_REASONS, result
+    env.close()
+
+
+def test_a_planner_out_of_budget_is_a_recorded_failure(assets_dir):
+    env = make_env("gear_insertion", assets_dir=assets_dir, obstacle=True)
+    env.reset(seed=2, options=dict(instance="gear7", clearance_mm=5.0))
+    result = Oracle(env, OracleConfig(seed=2, planner_budget_s=1e-6)).run()
+    env.close()
+    assert not result["success"] and result["failure_reason"] == "planning_failed", result
+
+
+def test_unknown_task_is_a_clear_error(assets_dir):
+    with pytest.raises(YodoError, match="unknown task 'spoon'"):
+        make_env("spoon", assets_dir=assets_dir)

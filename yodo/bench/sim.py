@@ -1,0 +1,86 @@
+"""`yodo bench sim`: real-time factor of the full cell and RRT* plan times, on one core.
+
+Runs the privileged oracle over seeded episodes of gear insertion (0.1 mm) and battery
+standing, in the variant with a wall between the object and the receptacle (paper Fig. 5d), so
+every transfer needs a real plan. Figures:
+
+- ``real_time_factor``: simulated seconds / wall seconds over whole episodes (arm, gripper,
+  compliance device, object and receptacle; contact-rich insertion included; planning and IK
+  time included);
+- ``real_time_factor_physics``: the same with only the time spent stepping the cell
+  (ManiSkill control step plus PhysX), i.e. without the oracle's planning and IK;
+- ``real_time_factor_free_motion``: the cell stepping while the arm swings through the
+  workspace, nothing in contact;
+- ``rrt_plan_s_median`` / ``_p90``: wall time per joint-space plan, simplification included.
+
+Args: episodes=N per task (default 3), seed=N, obstacle=true|false.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from yodo.bench.options import parse
+
+DEFAULTS = dict(episodes=3, seed=0, obstacle=True)
+
+
+def _free_motion_rtf(env, seconds: float = 4.0) -> float:
+    q0 = env.agent.arm_qpos()
+    steps = round(seconds * env.task.cell.control_hz)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        phase = 2 * np.pi * k / steps
+        env.command(q0 + 0.4 * np.sin(phase) * np.array([1, 0.5, 0.5, 0.5, 0.5, 0.5, 1]), 0.025)
+    return seconds / (time.perf_counter() - t0)
+
+
+def run(args: list[str]) -> dict:
+    import torch
+
+    from yodo.sim.oracle import Oracle, OracleConfig
+    from yodo.sim.oracle_stage import make_env
+
+    opts, _ = parse(args, DEFAULTS, minimum=dict(episodes=1))
+    torch.set_num_threads(1)
+    settings = [("gear_insertion", dict(clearance_mm=0.1)), ("battery_standing", {})]
+    sim_s = wall_s = step_s = 0.0
+    plans, successes, free = [], [], []
+    for task, extra in settings:
+        env = make_env(task, assets_dir="results/assets", obstacle=opts["obstacle"])
+        tests = [e["name"] for e in env._manifest["instances"] if e["split"] == "test"]
+        command = env.command
+        spent = [0.0]
+
+        def timed(q, opening, _command=command, _spent=spent):
+            t = time.perf_counter()
+            _command(q, opening)
+            _spent[0] += time.perf_counter() - t
+
+        env.command = timed
+        for k in range(opts["episodes"]):
+            seed = opts["seed"] * 1000 + k
+            env.reset(seed=seed, options=dict(instance=tests[k % len(tests)], **extra))
+            result = Oracle(env, OracleConfig(seed=seed)).run()
+            sim_s += result["sim_s"]
+            wall_s += result["wall_s"]
+            plans += result["plan_s"]
+            successes.append(result["success"])
+        step_s += spent[0]
+        env.command = command
+        free.append(_free_motion_rtf(env))
+        env.close()
+    plans = np.asarray(plans) if plans else np.array([np.nan])
+    return dict(
+        real_time_factor=sim_s / wall_s,
+        real_time_factor_physics=sim_s / step_s,
+        real_time_factor_free_motion=float(np.mean(free)),
+        rrt_plan_s_median=float(np.median(plans)),
+        rrt_plan_s_p90=float(np.percentile(plans, 90)),
+        plans=int(len(plans)),
+        episodes=len(successes),
+        oracle_success_rate=float(np.mean(successes)),
+        obstacle=opts["obstacle"],
+    )
