@@ -52,6 +52,7 @@ class CellConfig:
     arm_stiffness: float = 1e5  # N m / rad: a position-controlled KUKA barely yields
     arm_damping: float = 500.0  # near critical; more lags the targets (targets carry no velocity)
     arm_force_limit: float = 300.0
+    arm_solver_position_iterations: int = 8
     gripper_stiffness: float = 3000.0  # N / m: 63 N on a 42 mm gear, 16 N on an AAA cell
     gripper_damping: float = 60.0
     gripper_force_limit_n: float = 200.0
@@ -124,6 +125,13 @@ class YodoIIWAHandE(BaseAgent):
             d = c.compliance_lateral_damping if lateral else c.compliance_tilt_damping
             joints[name].set_drive_properties(k, d, force_limit=1e4)
             joints[name].set_drive_target(0.0)
+        # PhysX solves an island at the most iterations any of its bodies asks for: the arm
+        # alone in free motion gets by with fewer, and still gets 20 when holding an object.
+        self.robot._objs[0].set_solver_position_iterations(c.arm_solver_position_iterations)
+        # PhysX joints of the arm then the fingers (one env): the runners' fast command path.
+        physx_joints = self.robot._objs[0].get_active_joints()
+        names = [j.name for j in self.robot.active_joints]  # same order, without scene prefixes
+        self.drive_joints = [physx_joints[names.index(n)] for n in (*ARM_JOINTS, *FINGER_JOINTS)]
 
     @property
     def _controller_configs(self):

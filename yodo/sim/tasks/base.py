@@ -159,7 +159,7 @@ class YodoTaskEnv(BaseEnv):
         self.agent.robot.set_qpos(torch.as_tensor(qpos[None], dtype=torch.float32))
         self.agent.robot.set_qvel(torch.zeros((1, len(qpos))))
         self._initialize_task_extras()
-        self._collision_impulse = 0.0
+        self._last_command = None
 
     def evaluate(self) -> dict:
         success, reason = self.verdict()
@@ -251,19 +251,29 @@ class YodoTaskEnv(BaseEnv):
     def command(self, arm_q, opening_half_m: float) -> None:
         """One control step towards arm joint targets and a finger target (pad half-opening).
 
-        Unlike ``step`` it skips the per-step observation, reward and success check, which
-        cost more than the physics; runners call ``verdict()`` when they need it.
+        The runners' fast path: it writes the same PD targets as the ``pd_joint_pos``
+        controller straight to PhysX and steps the physics, skipping ManiSkill's per-step
+        controller, observation, reward and success check, which cost several times the
+        physics. ``step(action)`` remains the gym API. Runners call ``verdict()`` when needed.
         """
-        action = np.concatenate([np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS)),
-                                 [opening_half_m]]).astype(np.float32)
-        self._step_action(torch.as_tensor(action[None]))
+        q = np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS))
+        if not np.isfinite(q).all() or not np.isfinite(opening_half_m):
+            raise YodoError(f"command: arm targets and opening must be finite, got {q}, {opening_half_m}")
+        joints = self.agent.drive_joints
+        for joint, target in zip(joints[:len(ARM_JOINTS)], q):
+            joint.set_drive_target(float(target))
+        for joint in joints[len(ARM_JOINTS):]:
+            joint.set_drive_target(float(opening_half_m))
+        self._last_command = (q, float(opening_half_m))
+        for _ in range(self._sim_steps_per_control):
+            self.scene.px.step()
         self._elapsed_steps += 1
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
         """Keep the current arm targets for a while (settling after release)."""
-        q = self.agent.controller.controllers["arm"]._target_qpos
-        q = q[0].cpu().numpy() if q is not None else self.agent.arm_qpos()
+        q, last_opening = self._last_command or (self.agent.arm_qpos(), None)
         if opening_half_m is None:
-            opening_half_m = float(self.agent.finger_qpos()[0])
+            opening_half_m = (last_opening if last_opening is not None
+                              else float(self.agent.finger_qpos()[0]))
         for _ in range(max(1, round(seconds * self.task.cell.control_hz))):
             self.command(q, opening_half_m)
