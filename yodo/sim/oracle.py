@@ -61,6 +61,7 @@ def pose(R: np.ndarray, p) -> np.ndarray:
 
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
 STANDING_TILT = np.radians(45.0)
+LIMIT_ROOM_RAD = 0.15
 
 
 class Oracle:
@@ -103,12 +104,14 @@ class Oracle:
         return checker.ik_collision_free(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed,
                                          config=cfg)
 
-    def move_free(self, world_T_tcp, checker: CollisionChecker) -> None:
-        """RRT* in joint space to an IK solution of the target, then follow it in time."""
-        goal = self._ik(world_T_tcp, self._q_cmd, checker=checker, restarts=30)
-        if not goal.success:
-            raise PolicyFailure("planning_failed", "no collision-free IK for the keypose")
-        result = plan(checker, self._q_cmd, goal.q,
+    def move_free(self, world_T_tcp, checker: CollisionChecker, q_goal=None) -> None:
+        """RRT* in joint space to an IK solution of the target (or q_goal), then follow it."""
+        if q_goal is None:
+            goal = self._ik(world_T_tcp, self._q_cmd, checker=checker, restarts=30)
+            if not goal.success:
+                raise PolicyFailure("planning_failed", "no collision-free IK for the keypose")
+            q_goal = goal.q
+        result = plan(checker, self._q_cmd, q_goal,
                       PlannerConfig(time_budget_s=self.cfg.planner_budget_s, seed=self.cfg.seed))
         self.stats["plans"] += 1
         self.stats["plan_s"].append(result.plan_s)
@@ -133,9 +136,19 @@ class Oracle:
             target = pose(slerp(s).as_matrix(), (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
             res = self._ik(target, q)
             if not res.success:
-                raise PolicyFailure("planning_failed", "Cartesian step left the workspace")
+                self._finish_in_joint_space(world_T_tcp, q, steps - k + 1)
+                return
             q = res.q
             self._send(q)
+
+    def _finish_in_joint_space(self, world_T_tcp, q, steps: int) -> None:
+        """Where the straight line runs into a joint limit, interpolate the joints instead to
+        an IK solution of the end pose, if one lies nearby (no swing through the workspace)."""
+        res = self._ik(world_T_tcp, q, restarts=5)
+        if not res.success or np.abs(res.q - q).max() > 1.0:
+            raise PolicyFailure("planning_failed", "Cartesian step left the workspace")
+        for s in np.linspace(0, 1, steps + 1)[1:]:
+            self._send((1 - s) * q + s * res.q)
 
     def align(self, world_T_obj_goal: np.ndarray, *, tolerance_m: float = 1e-5,
               iterations: int = 6) -> None:
@@ -177,7 +190,8 @@ class Oracle:
                     wall_s=time.perf_counter() - t0, plan_s=list(self.stats["plan_s"]))
 
     def _goal(self, tcp_T_obj: np.ndarray, checker: CollisionChecker):
-        """(waypoints, keypose TCP) of the first goal orientation whose keypose is reachable.
+        """(waypoints, keypose TCP, its joints) of the first goal orientation whose keypose and
+        insertion path are reachable.
 
         The goal is symmetric (yaw about the object's axis; a standing battery on either end):
         candidates are tried nearest the hand's current orientation first.
@@ -194,19 +208,24 @@ class Oracle:
         # is only checked against the table (the wrist must stay clear of it).
         table = CollisionChecker(self.arm, [o for o in checker.obstacles if o.name == "table"],
                                  margin_m=0.002)
+        lo, hi = self.arm.joint_limits
+
+        def roomy(q) -> bool:  # the hand is re-measured later: leave room to correct
+            return bool(np.all(q > lo + LIMIT_ROOM_RAD) and np.all(q < hi - LIMIT_ROOM_RAD))
+
         for _, waypoints, key_tcp in sorted(options, key=lambda o: o[0]):
             key = self._ik(key_tcp, self._q_cmd, checker=checker, restarts=10)
-            if not key.success:
+            if not key.success or not roomy(key.q):
                 continue
             q, clear = key.q, True
             for wp in waypoints[1:]:
                 step = self._ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
-                if not step.success or table.in_collision(step.q):
+                if not step.success or not roomy(step.q) or table.in_collision(step.q):
                     clear = False
                     break
                 q = step.q
             if clear:
-                return waypoints, key_tcp
+                return waypoints, key_tcp, key.q
         return None
 
     def _solve(self) -> None:
@@ -237,8 +256,9 @@ class Oracle:
         goal = self._goal(tcp_T_obj, checker)
         if goal is None:
             raise PolicyFailure("planning_failed", "no reachable goal orientation")
-        waypoints, key_tcp = goal
-        self.move_free(key_tcp, checker)
+        # The keypose's joint solution is the one the rest of the way was checked from.
+        waypoints, key_tcp, key_q = goal
+        self.move_free(key_tcp, checker, key_q)
         env.hold(0.3, self._opening)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
@@ -356,11 +376,11 @@ class Oracle:
         def fingertips_clear(theta: float) -> bool:
             T = at(theta, anchor_x) @ np.linalg.inv(tcp_T_obj)  # receptacle_T_tcp
             return bool((self._fingertip_corners() @ T[:3, :3].T + T[:3, 3])[:, 2].min()
-                        >= rim + 2 * MM)
+                        >= rim + 1 * MM)
 
         thetas = np.radians(np.arange(5, 61, 1))
         release = next((t for t in thetas if fingertips_clear(t)), thetas[-1])
-        push = min(release + np.radians(5), np.radians(60))
+        push = release
         # The tilted flat end's upper rim reaches r sin(theta) back towards the spring.
         x_out = anchor_x + spring["free_length_m"] + r * np.sin(push) + 2 * MM
         x_in = anchor_x + spring["seated_length_m"] - 1 * MM

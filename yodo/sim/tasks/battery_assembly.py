@@ -29,8 +29,15 @@ SPRING_LATERAL_LIMIT_M = 1.0e-3
 SPRING_TILT_LIMIT_DEG = 15.0
 INSIDE_TOLERANCE_M = 0.5e-3
 PLATE_THICKNESS_M = 1e-3
-LATERAL_RATIO = 0.3  # lateral / axial stiffness of a short coil spring
 PLATE_MASS_KG = 2e-3
+
+
+def lateral_rate(spring: dict) -> float:
+    """Lateral rate of a helical compression spring with both ends held (Wahl's formula):
+    k_axial / (1.1 (0.204 (L/D)^2 + 0.265)), L its free length and D its mean diameter."""
+    mean_d = spring["outer_diameter_m"] - spring["wire_diameter_m"]
+    slenderness = spring["free_length_m"] / mean_d
+    return spring["rate_n_per_m"] / (1.1 * (0.204 * slenderness**2 + 0.265))
 
 
 def spring_state(tray_T_plate: np.ndarray, spring: dict) -> dict:
@@ -121,12 +128,13 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         drive = self._scene.create_drive(self._tray_body, to_sapien_pose(anchor),
                                          self.spring_plate, sapien.Pose())
         k = s["rate_n_per_m"]
+        k_lat = lateral_rate(s)
         damping = 2 * np.sqrt(k * PLATE_MASS_KG) * 5  # well over critical: no ringing
         drive.set_drive_property_x(k, damping)
         for setter in (drive.set_drive_property_y, drive.set_drive_property_z):
-            setter(LATERAL_RATIO * k, damping)
+            setter(k_lat, damping)
         # Bending: a torque of k_lat * (L/2)^2 per radian, as for a cantilevered coil.
-        k_bend = LATERAL_RATIO * k * (s["free_length_m"] / 2) ** 2
+        k_bend = k_lat * (s["free_length_m"] / 2) ** 2
         for setter in (drive.set_drive_property_twist, drive.set_drive_property_swing):
             setter(k_bend, k_bend * 0.05)
         target = sapien.Pose([s["free_length_m"], 0.0, 0.0])
