@@ -48,3 +48,15 @@ class Frame:
     world_T_camera: np.ndarray
     timestamp_s: float = 0.0
     meta: dict = field(default_factory=dict)
+
+
+@dataclass
+class Observation:
+    """What a policy gets each control step: a camera frame (with the camera's calibration to
+    the robot base in ``frame.world_T_camera``; the world is the base frame) and the robot's
+    own state. No simulator ground truth."""
+
+    frame: Frame
+    arm_qpos: np.ndarray  # (7,) rad
+    gripper_opening_m: float  # distance between the finger pads
+    timestamp_s: float

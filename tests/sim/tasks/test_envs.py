@@ -123,3 +123,16 @@ def test_obstacle_variant_adds_a_wall(make_env):
     names = [o["name"] for o in env.planning_obstacles()]
     assert names == ["table", "receptacle", "obstacle"]
     assert isinstance(env._obstacle, sapien.Entity)
+
+
+def test_observe_sees_the_object_and_the_robot_state(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0, options=dict(instance="gear3"))
+    obs = env.observe()
+    frame = obs.frame
+    ids = env._camera[0].actor_ids()
+    assert (frame.segmentation == ids["object"]).sum() > 200  # the gear on the table is in view
+    assert (frame.segmentation == ids["receptacle"]).sum() > 200
+    assert np.isfinite(frame.depth).all() and frame.depth.max() > 0
+    np.testing.assert_allclose(frame.world_T_camera, env.task.cell.world_T_camera)
+    assert obs.arm_qpos.shape == (7,) and obs.gripper_opening_m == pytest.approx(0.05, abs=1e-6)

@@ -30,6 +30,8 @@ from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
 from yodo.sim.actors import build_actor
+from yodo.observation import Observation
+from yodo.sim.camera import CameraConfig
 from yodo.sim.cell import AGENT_UID, CellConfig, HOME_QPOS, add_table, cell_physics
 
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
@@ -50,6 +52,7 @@ class TaskConfig:
     obstacle_center_xy_m: tuple[float, float] = (0.53, -0.03)
     settle_s: float = 2.0  # the paper's checks run after release and settling
     cell: CellConfig = field(default_factory=CellConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
 
 
 @dataclass
@@ -160,6 +163,7 @@ class YodoTaskEnv(BaseEnv):
         self.agent.robot.set_qvel(torch.zeros((1, len(qpos))))
         self._initialize_task_extras()
         self._last_command = None
+        self._camera = None  # a new scene: the camera is rebuilt on the next observe()
 
     def evaluate(self) -> dict:
         success, reason = self.verdict()
@@ -213,6 +217,46 @@ class YodoTaskEnv(BaseEnv):
 
     def object_in_receptacle_frame(self) -> np.ndarray:
         return np.linalg.inv(self.receptacle_pose) @ self.object_pose
+
+    def observe(self) -> Observation:
+        """A camera frame of the cell and the robot's joint state (what a policy may see).
+
+        The camera (``TaskConfig.camera``) is mounted at ``CellConfig.world_T_camera``; it is
+        built on the first call of an episode and mirrors the robot's links (through its
+        kinematics at the measured joints), the object and the receptacle every frame.
+        """
+        if self._camera is None:
+            self._camera = self._build_camera()
+        camera, robot = self._camera
+        q_full = self.agent.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
+        for k, T in enumerate(robot.mesh_poses(q_full)):
+            camera.set_pose(f"robot/{k}", T)
+        camera.set_pose("object", self.object_pose)
+        t = float(self.elapsed_steps.item()) / self.task.cell.control_hz
+        fingers = self.agent.finger_qpos()
+        return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
+
+    def _build_camera(self):
+        from yodo.robot.kinematics import RobotModel
+        from yodo.sim.camera import make_camera
+
+        camera = make_camera(self.task.camera)
+        camera.set_camera_pose(self.task.cell.world_T_camera)
+        sx, sy, sz = self.task.cell.table_size_m
+        camera.add_actor("table", trimesh.creation.box((sx, sy, sz)), static=True)
+        camera.set_pose("table", pose_matrix(self._table))
+        rec = self._root / self.episode.receptacle["mesh"]
+        camera.add_actor("receptacle", trimesh.load(rec, force="mesh"), static=True)
+        camera.set_pose("receptacle", self.receptacle_pose)
+        if self._obstacle is not None:
+            camera.add_actor("obstacle", trimesh.creation.box(self.task.obstacle_size_m),
+                             static=True)
+            camera.set_pose("obstacle", pose_matrix(self._obstacle))
+        camera.add_actor("object", self.object_mesh())
+        robot = RobotModel(self.agent.urdf_path, geometry="collision")
+        for k, link in enumerate(robot.links):
+            camera.add_actor(f"robot/{k}", link.mesh, albedo=0.4)
+        return camera, robot
 
     def gripper_touches_object(self) -> bool:
         fingers = {self.agent.robot.links_map[n]._objs[0] for n in FINGER_LINKS}
