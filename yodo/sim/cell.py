@@ -163,15 +163,22 @@ class YodoIIWAHandE(BaseAgent):
         return self.robot.links_map[name].pose.to_transformation_matrix()[0].cpu().numpy()
 
 
-def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
-    """A static box whose top face is the world plane z = 0."""
-    sx, sy, sz = cfg.table_size_m
+def add_static_box(scene: sapien.Scene, name: str, size, centre) -> sapien.Entity:
+    """A static box collider of full extents ``size`` centred at ``centre`` (world frame)."""
+    sx, sy, sz = size
     component = sapien.physx.PhysxRigidStaticComponent()
     component.attach(sapien.physx.PhysxCollisionShapeBox(
         half_size=[sx / 2, sy / 2, sz / 2], material=sapien.physx.get_default_material()))
     entity = sapien.Entity()
-    entity.name = "table"
+    entity.name = name
     entity.add_component(component)
-    entity.pose = sapien.Pose([cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2])
+    entity.pose = sapien.Pose(list(map(float, centre)))
     scene.add_entity(entity)
     return entity
+
+
+def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
+    """The table: its top face is the world plane z = 0."""
+    sz = cfg.table_size_m[2]
+    return add_static_box(scene, "table", cfg.table_size_m,
+                          (cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2))

@@ -28,11 +28,12 @@ from mani_skill.envs.sapien_env import BaseEnv
 
 from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
+from yodo.observation import Observation
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
 from yodo.sim.actors import build_actor
-from yodo.observation import Observation
 from yodo.sim.camera import CameraConfig
-from yodo.sim.cell import AGENT_UID, CellConfig, HOME_QPOS, add_table, cell_physics
+from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
+                           cell_physics)
 
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
                    "spring_not_compressed", "outside", "not_released", "planning_failed",
@@ -195,17 +196,8 @@ class YodoTaskEnv(BaseEnv):
                 if r.get("for_instance") == instance["name"] and r["kind"] == kind]
 
     def _add_obstacle(self, scene: sapien.Scene) -> sapien.Entity:
-        sx, sy, sz = self.task.obstacle_size_m
-        component = sapien.physx.PhysxRigidStaticComponent()
-        component.attach(sapien.physx.PhysxCollisionShapeBox(
-            half_size=[sx / 2, sy / 2, sz / 2], material=sapien.physx.get_default_material()))
-        entity = sapien.Entity()
-        entity.name = "obstacle"
-        entity.add_component(component)
-        cx, cy = self.task.obstacle_center_xy_m
-        entity.pose = sapien.Pose([cx, cy, sz / 2])
-        scene.add_entity(entity)
-        return entity
+        (cx, cy), sz = self.task.obstacle_center_xy_m, self.task.obstacle_size_m[2]
+        return add_static_box(scene, "obstacle", self.task.obstacle_size_m, (cx, cy, sz / 2))
 
     @property
     def object_pose(self) -> np.ndarray:
