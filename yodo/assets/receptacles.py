@@ -37,7 +37,10 @@ class ReceptacleConfig:
     tray_wall_mm: float = 3.0
     tray_floor_mm: float = 3.0
     tray_side_clearance_mm: float = 1.5  # inner width = cell diameter + this
-    tray_wall_height_ratio: float = 0.8  # wall height above the floor / cell diameter
+    # Wall height above the floor / cell diameter. Below the cell's equator (0.5), so a parallel
+    # gripper can hold the cell at its equator with its fingertips still above the walls, as
+    # with an open battery holder; the walls still box the cell in sideways.
+    tray_wall_height_ratio: float = 0.4
     spring_free_length_mm: float = 16.0
     spring_seated_length_mm: float = 7.5
     spring_outer_diameter_ratio: float = 0.6  # / cell diameter
@@ -57,7 +60,7 @@ def validate(c: ReceptacleConfig, prefix: str = "receptacles") -> None:
             f"the cell must compress the spring to half its free length or less: need "
             f"0 < seated <= {c.spring_free_length_mm / 2}, got {c.spring_seated_length_mm}")
     require(c.tray_side_clearance_mm > 0, k("tray_side_clearance_mm"), "must be > 0")
-    require(0.5 < c.tray_wall_height_ratio <= 1.5, k("tray_wall_height_ratio"), "must be in (0.5, 1.5]")
+    require(0.2 <= c.tray_wall_height_ratio <= 1.5, k("tray_wall_height_ratio"), "must be in [0.2, 1.5]")
 
 
 def shaft_clearance_mm(bore_diameter_mm: float, nominal_mm: float, c: ReceptacleConfig) -> float:

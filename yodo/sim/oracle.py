@@ -262,39 +262,20 @@ class Oracle:
         env.hold(0.3, self._opening)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
-        approach, *through = waypoints[1:]
-        self.move_line(world_T_rec @ approach @ np.linalg.inv(tcp_T_obj), cfg.speed_m_s)
-        if env.task_name != "battery_assembly":  # the tight fits: servo out the last error
-            self.align(world_T_rec @ approach)
-            tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
-        for wp in through:
-            self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), cfg.insert_speed_m_s)
+        # Servo out the last error where it matters: before a tight fit (gear, platform), and
+        # for the tray at the end of the push, where the spring deflects the compliance device.
+        servo_at = 2 if env.task_name == "battery_assembly" else 1
+        for k, wp in enumerate(waypoints[1:], start=1):
+            speed = cfg.speed_m_s if k == 1 else cfg.insert_speed_m_s
+            self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), speed)
+            if k == servo_at:
+                self.align(world_T_rec @ wp, tolerance_m=1e-4 if servo_at == 2 else 1e-5)
+                tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         self.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self._q_cmd)
         up[2, 3] += cfg.keypose_distance_m
         self.move_line(up, cfg.speed_m_s)
-        if env.task_name == "battery_assembly":
-            self._press_battery()
 
-    def _press_battery(self) -> None:
-        """Closed fingers press the released cell down into the tray, over its seated pose."""
-        ep, cfg = self.env.episode, self.cfg
-        tray, spring = ep.receptacle["params"], ep.receptacle["params"]["spring"]
-        d, length = ep.instance["extents_m"][0], ep.instance["extents_m"][2]
-        top = (tray["floor_thickness_mm"] * MM) + d
-        centre_x = spring["anchor_m"][0] + spring["seated_length_m"] + length / 2
-        tip = self.spec.pad_height_m / 2  # the TCP sits this far above the fingertips
-        self.gripper(0.0, cfg.release_s)
-        R = _rot("z", np.pi / 2) @ TOOL_DOWN  # fingers closed across the tray's long axis
-        world_T_rec = self.env.receptacle_pose
-        for x in (centre_x + length / 4, centre_x - length / 4):
-            above = world_T_rec @ pose(R, [x, 0.0, top + tip + 20 * MM])
-            press = world_T_rec @ pose(R, [x, 0.0, top + tip - 0.5 * MM])
-            self.move_line(above, cfg.speed_m_s)
-            self.move_line(press, cfg.insert_speed_m_s)
-            self.move_line(above, cfg.speed_m_s)
-
-    # --- task knowledge -----------------------------------------------------------------------
     def grasp_poses(self, world_T_obj: np.ndarray) -> list[np.ndarray]:
         """Candidate world_T_tcp grasps: fingers across the object's middle (a gear's rim, a
         battery's diameter), the TCP as low as the fingertips allow.
@@ -307,8 +288,9 @@ class Oracle:
         inst = self.env.episode.instance
         middle = np.mean(inst["bounds_m"], axis=0)
         if self.env.task_name == "battery_assembly":
-            # Near the nub end, so the fingers stay above the walls while the flat end goes in.
-            middle[2] = inst["bounds_m"][1][2] - self.spec.finger_size_m[0] / 2 - 1 * MM
+            # Towards the nub end by more than half a finger width: with the nub end tilted up,
+            # the fingers then rise faster than their lower corners dip towards the walls.
+            middle[2] += self.spec.finger_size_m[0] / 2 + 2 * MM
         centre = world_T_obj[:3, :3] @ middle + world_T_obj[:3, 3]
         if self.env.category == "gear":
             yaw = 0.0
@@ -322,7 +304,16 @@ class Oracle:
             reach = (self.spec.pad_height_m / 2 * np.cos(tilt)
                      + self.spec.finger_size_m[0] / 2 * abs(np.sin(tilt)))
             R = _rot("z", yaw) @ TOOL_DOWN @ _rot("y", tilt)
-            out.append(pose(R, [centre[0], centre[1], max(centre[2], reach + 1.5 * MM)]))
+            height = max(centre[2], reach + 1.5 * MM)
+            if self.env.task_name == "battery_assembly":
+                # Once the cell lies in the tray the fingertips clear its walls by as much as
+                # still lets the pads reach the cell's equator (walls are 0.4 d, the axis 0.5 d).
+                tray = self.env.episode.receptacle["params"]
+                r = inst["extents_m"][0] / 2
+                wall = tray["wall_height_mm"] * MM
+                clear = float(np.clip(r - wall - 0.5 * MM, 0.5 * MM, 1.5 * MM))
+                height = centre[2] - r + wall + clear + reach
+            out.append(pose(R, [centre[0], centre[1], height]))
         return out
 
     def goal_rotations(self) -> list[np.ndarray]:
@@ -356,40 +347,28 @@ class Oracle:
         return [pose(R, [0.0, 0.0, z + rise]) for z in levels]
 
     def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
-        """Tilted, flat end first: over the spring, push it to below its seated length, then
-        lower the far end as far as the fingers clear the tray walls, and let go there: the cell
-        drops into the tray and the spring seats it against the far wall.
+        """Flat end first, tilted just enough for the far end to clear the far wall: down in
+        front of the spring, push it 2.5 mm past its seated length, level the cell about its
+        flat end (the far end drops inside the tray), then let go; the spring seats it.
 
         The object's origin is the centre of the flat (negative) end; its z axis runs to the nub.
         """
         ep, d = self.env.episode, self.cfg.keypose_distance_m
         tray, spring = ep.receptacle["params"], ep.receptacle["params"]["spring"]
-        r = ep.instance["extents_m"][0] / 2
-        floor, rim = tray["floor_thickness_mm"] * MM, (tray["floor_thickness_mm"] + tray["wall_height_mm"]) * MM
+        r, length = ep.instance["extents_m"][0] / 2, ep.instance["extents_m"][2]
+        floor = tray["floor_thickness_mm"] * MM
         anchor_x = spring["anchor_m"][0]
 
         def at(theta: float, x_flat: float, lift: float = 0.0) -> np.ndarray:
             Rt = _rot("y", -theta) @ R  # the nub end up by theta
-            z_flat = floor + r * np.cos(theta) + 0.5 * MM
-            return pose(Rt, [x_flat, 0.0, z_flat + lift])
+            return pose(Rt, [x_flat, 0.0, floor + r * np.cos(theta) + 0.5 * MM + lift])
 
-        def fingertips_clear(theta: float) -> bool:
-            T = at(theta, anchor_x) @ np.linalg.inv(tcp_T_obj)  # receptacle_T_tcp
-            return bool((self._fingertip_corners() @ T[:3, :3].T + T[:3, 3])[:, 2].min()
-                        >= rim + 1 * MM)
+        rim_above_axis = tray["wall_height_mm"] * MM - r
+        tilt = np.arcsin(min(1.0, (r + rim_above_axis + 2 * MM) / length)) + np.radians(2)
+        # The tilted flat end's upper rim reaches r sin(tilt) back towards the spring.
+        x_out = anchor_x + spring["free_length_m"] + r * np.sin(tilt) + 2 * MM
+        # 2.5 mm past the seated length: the compliance device gives way about 1 mm to the spring.
+        x_in = anchor_x + spring["seated_length_m"] - 2.5 * MM
+        return [at(tilt, x_out, d), at(tilt, x_out), at(tilt, x_in), at(tilt / 2, x_in),
+                at(0.0, x_in)]
 
-        thetas = np.radians(np.arange(5, 61, 1))
-        release = next((t for t in thetas if fingertips_clear(t)), thetas[-1])
-        push = release
-        # The tilted flat end's upper rim reaches r sin(theta) back towards the spring.
-        x_out = anchor_x + spring["free_length_m"] + r * np.sin(push) + 2 * MM
-        x_in = anchor_x + spring["seated_length_m"] - 1 * MM
-        return [at(push, x_out, d), at(push, x_out), at(push, x_in), at(release, x_in)]
-
-    def _fingertip_corners(self) -> np.ndarray:
-        """Corners of both finger tips in the TCP frame, fingers closed on the object."""
-        fx, fy, _ = self.spec.finger_size_m
-        q = float(np.max(self.env.agent.finger_qpos()))
-        tip = self.spec.pad_height_m / 2
-        return np.array([[sx * fx / 2, sy * w, tip] for sx in (-1, 1) for sy in (-1, 1)
-                         for w in (q, q + fy)])

@@ -8,7 +8,7 @@ squeezes the spring sideways and the plate shows it.
 
 Success, after release and settling: the whole cell lies inside the receptacle (axis within 10
 degrees of the receptacle's long axis, every bounding-box corner within the inner walls and
-above the floor), the spring is compressed along its axis by at least ``MIN_COMPRESSION_M``,
+above the floor, resting on the floor), the spring is compressed along its axis by at least ``MIN_COMPRESSION_M``,
 and the plate is neither displaced sideways by more than ``SPRING_LATERAL_LIMIT_M`` nor tilted
 more than ``SPRING_TILT_LIMIT_DEG``.
 """
@@ -55,7 +55,6 @@ def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: di
     p = tray["params"]
     half_l, half_w = p["inner_length_mm"] / 2 * MM, p["inner_width_mm"] / 2 * MM
     floor = p["floor_thickness_mm"] * MM
-    rim = floor + p["wall_height_mm"] * MM
     c = corners_in(tray_T_battery, battery["bounds_m"])
     # The box corners of a cylinder stick out of it; shrink their lateral test by that overshoot.
     r = battery["extents_m"][0] / 2
@@ -68,7 +67,7 @@ def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: di
     inside = (np.abs(c[:, 0]).max() <= half_l + INSIDE_TOLERANCE_M
               and np.abs(c[:, 1]).max() <= half_w + slack
               and c[:, 2].min() >= floor - INSIDE_TOLERANCE_M
-              and centre[2] <= rim)
+              and centre[2] <= floor + r + 2e-3)
     if not inside:
         return False, "outside"
     if spring["lateral_m"] > SPRING_LATERAL_LIMIT_M or spring["tilt_deg"] > SPRING_TILT_LIMIT_DEG:
