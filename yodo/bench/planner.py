@@ -6,7 +6,8 @@ workspace. Each query draws a start TCP pose on one side of the wall and a goal 
 (gripper pointing down, random yaw, 8-30 cm above the table), turns both into collision-free
 IK solutions seeded at a ready pose, and plans between them with the seeded planner
 (``algorithm=aorrtc``, the default, or ``algorithm=rrtstar``). Every returned path is re-checked
-state by state at the planner's resolution.
+state by state at the planner's resolution, and at a quarter of it without the margin (what
+execution would touch between the checked states).
 
 Args are key=value strings: queries=N (default 20), seed=N, margin_m=X (collision margin,
 default 0.01), control_period_s=X (for the trajectory duration, default 0.01), checks=N (random
@@ -85,6 +86,8 @@ def run(args: list[str]) -> dict:
     opts, base_config = _parse(list(args))
     checker = scene(opts["margin_m"])
     arm = checker.arm
+    # What execution would touch: no margin, four times the planner's resolution.
+    contact = CollisionChecker(arm, checker.obstacles, margin_m=0.0)
 
     rng = np.random.default_rng(opts["seed"])
     lo, hi = arm.joint_limits
@@ -95,7 +98,7 @@ def run(args: list[str]) -> dict:
 
     plan_s, costs, ratios, durations, ik_times = [], [], [], [], []
     failures: dict[str, int] = {}
-    unchecked = invalid_paths = 0
+    unchecked = invalid_paths = touching_paths = 0
     for k in range(opts["queries"]):
         query_rng = np.random.default_rng([opts["seed"], k])
         q_start = _free_configuration(checker, query_rng, -1.0, ik_times)
@@ -113,6 +116,8 @@ def run(args: list[str]) -> dict:
         ratios.append(result.cost_rad / np.linalg.norm(q_goal - q_start))
         states = path_states(result.path, base_config.resolution_rad)
         invalid_paths += any(checker.in_collision(q) for q in states)
+        fine = path_states(result.path, base_config.resolution_rad / 4)
+        touching_paths += any(contact.in_collision(q) for q in fine)
         durations.append(time_parameterize(
             result.path, control_period_s=opts["control_period_s"],
             velocity_limits=arm.velocity_limits,
@@ -127,6 +132,7 @@ def run(args: list[str]) -> dict:
         "success_rate": round(len(costs) / planned, 4) if planned else 0.0,
         "failures": failures,
         "paths_in_collision": invalid_paths,  # re-checked at the planner's resolution: must be 0
+        "paths_touching_between_checks": touching_paths,  # margin 0, resolution / 4
         "rrt_plan_s_median": round(float(np.median(t_plan)), 4),
         "rrt_plan_s_p90": round(float(np.percentile(t_plan, 90)), 4),
         "rrt_plan_s_max": round(float(np.max(t_plan)), 4),

@@ -122,7 +122,7 @@ def plan(checker: CollisionChecker, q_start, q_goal,
     cfg = config or PlannerConfig()
     t0 = time.perf_counter()
     arm = checker.arm
-    q_start, q_goal = arm._check_q(q_start), arm._check_q(q_goal)
+    q_start, q_goal = arm.check_q(q_start), arm.check_q(q_goal)
     n = arm.nq
     lo, hi = arm.joint_limits
 

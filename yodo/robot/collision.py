@@ -153,13 +153,13 @@ class CollisionChecker:
         """True if any checked pair is closer than the margin at q (stops at the first)."""
         pin = self._pin
         return bool(pin.computeCollisions(self.arm.model, self._data, self._broadphase,
-                                          self.arm._check_q(q), True))
+                                          self.arm.check_q(q), True))
 
     def colliding_pairs(self, q) -> list[tuple[str, str]]:
         """Names of every colliding pair at q, for diagnostics (slower than in_collision)."""
         pin = self._pin
         pin.computeCollisions(self.arm.model, self._data, self._geom, self._gdata,
-                              self.arm._check_q(q), False)
+                              self.arm.check_q(q), False)
         objects = self._geom.geometryObjects
         return [(objects[p.first].name, objects[p.second].name)
                 for p, res in zip(self._geom.collisionPairs, self._gdata.collisionResults)
@@ -167,7 +167,7 @@ class CollisionChecker:
 
     def is_valid(self, q) -> bool:
         """Within the joint limits and collision-free."""
-        q = self.arm._check_q(q)
+        q = self.arm.check_q(q)
         lo, hi = self.arm.joint_limits
         return bool(np.all(q >= lo) and np.all(q <= hi)) and not self.in_collision(q)
 

@@ -122,10 +122,13 @@ class RobotModel:
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
         return (np.array(self.model.lowerPositionLimit), np.array(self.model.upperPositionLimit))
 
-    def _check_q(self, q) -> np.ndarray:
+    def check_q(self, q) -> np.ndarray:
+        """q as a float64 vector of nq finite values, or a YodoError."""
         q = np.asarray(q, np.float64).reshape(-1)
-        if q.shape != (self.nq,) or not np.isfinite(q).all():
-            raise YodoError(f"joint positions: expected {self.nq} finite values, got {q.shape}")
+        if q.shape != (self.nq,):
+            raise YodoError(f"joint positions: expected {self.nq} values, got shape {q.shape}")
+        if not np.isfinite(q).all():
+            raise YodoError(f"joint positions: not finite: {q}")
         return q
 
     def _frame_id(self, frame: str) -> int:
@@ -136,7 +139,7 @@ class RobotModel:
     def frame_poses(self, q) -> dict[str, np.ndarray]:
         """world_T_frame of every URDF link (and joint frame), by name."""
         pin = self._pin
-        pin.framesForwardKinematics(self.model, self._data, self._check_q(q))
+        pin.framesForwardKinematics(self.model, self._data, self.check_q(q))
         return {f.name: self.world_T_base @ self._data.oMf[i].homogeneous
                 for i, f in enumerate(self.model.frames)}
 
@@ -144,13 +147,13 @@ class RobotModel:
         """world_T_link of one URDF link (or any pinocchio frame, e.g. ``tcp``)."""
         fid = self._frame_id(link)
         pin = self._pin
-        pin.framesForwardKinematics(self.model, self._data, self._check_q(q))
+        pin.framesForwardKinematics(self.model, self._data, self.check_q(q))
         return self.world_T_base @ self._data.oMf[fid].homogeneous
 
     def mesh_poses(self, q) -> list[np.ndarray]:
         """world_T_geometry of each entry of ``links``, in the same order."""
         pin = self._pin
-        pin.forwardKinematics(self.model, self._data, self._check_q(q))
+        pin.forwardKinematics(self.model, self._data, self.check_q(q))
         pin.updateGeometryPlacements(self.model, self._data, self._geom, self._gdata)
         return [self.world_T_base @ self._gdata.oMg[i].homogeneous
                 for i in range(len(self.links))]
@@ -268,7 +271,7 @@ class ArmModel(RobotModel):
         """6 x 7 frame Jacobian, LOCAL_WORLD_ALIGNED in world axes: rows [v; w]."""
         pin = self._pin
         fid = self._frame_id(frame)
-        J = pin.computeFrameJacobian(self.model, self._data, self._check_q(q), fid,
+        J = pin.computeFrameJacobian(self.model, self._data, self.check_q(q), fid,
                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         R = self.world_T_base[:3, :3]
         return np.vstack([R @ J[:3], R @ J[3:]])
@@ -291,7 +294,7 @@ class ArmModel(RobotModel):
         target = pin.SE3(base_T_target[:3, :3], base_T_target[:3, 3])
         lo, hi = self.joint_limits
         rng = np.random.default_rng(seed)
-        first = self.neutral if q_seed is None else np.clip(self._check_q(q_seed), lo, hi)
+        first = self.neutral if q_seed is None else np.clip(self.check_q(q_seed), lo, hi)
         best = (np.inf, first, np.inf, np.inf)  # (score, q, position error, rotation error)
         iterations = 0
         for attempt in range(cfg.restarts + 1):
