@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import trimesh
 
 from yodo.errors import YodoError
 from yodo.planning.rrt import PlannerConfig, path_states, plan
@@ -129,3 +130,19 @@ def test_time_parameterisation_edge_cases():
     with pytest.raises(YodoError):
         time_parameterize(np.zeros((2, 7)), control_period_s=0.01, velocity_limits=-1.0,
                           acceleration_limits=1.0)
+
+
+def test_a_held_object_is_carried_over_the_wall(scene):
+    checker, q_start, q_goal = scene
+    arm = checker.arm
+    holding = CollisionChecker(arm, checker.obstacles, margin_m=checker.margin_m)
+    rod = trimesh.creation.cylinder(radius=0.015, height=0.15)
+    holding.attach(rod, _at(0.0, 0.0, 0.075))  # 15 cm sticking out of the fingers
+    assert not holding.in_collision(q_start) and not holding.in_collision(q_goal)
+    r = plan(holding, q_start, q_goal, PlannerConfig(seed=0))
+    assert r.success, r.reason
+    states = path_states(r.path, PlannerConfig().resolution_rad)
+    assert not any(holding.in_collision(q) for q in states)
+    # Crossing the wall's plane, the rod's tip (15 cm below the TCP) clears its top.
+    crossing = [arm.fk(q)[:3, 3] for q in states if abs(arm.fk(q)[1, 3]) < 0.02]
+    assert crossing and min(p[2] for p in crossing) > 0.25 + 0.15
