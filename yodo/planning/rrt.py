@@ -117,7 +117,7 @@ def _path_array(path, n: int) -> np.ndarray:
 def plan(checker: CollisionChecker, q_start, q_goal,
          config: PlannerConfig | None = None) -> PlanResult:
     """Plan a collision-free joint-space path from q_start to q_goal (see the module doc)."""
-    from ompl import base as ob, geometric as og, util as ou
+    from ompl import util as ou
 
     cfg = config or PlannerConfig()
     t0 = time.perf_counter()
@@ -137,8 +137,22 @@ def plan(checker: CollisionChecker, q_start, q_goal,
         if checker.in_collision(q):
             return failed(collision_reason)
 
-    _silenced_seed(cfg.seed)
+    level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_WARN)  # OMPL's per-query "Info:" lines are noise in a trial's log
+    try:
+        return _search(checker, q_start, q_goal, cfg, t0, failed)
+    finally:
+        ou.setLogLevel(level)
+
+
+def _search(checker: CollisionChecker, q_start: np.ndarray, q_goal: np.ndarray,
+            cfg: PlannerConfig, t0: float, failed) -> PlanResult:
+    """The OMPL part of ``plan``: start and goal are valid, the log is quiet."""
+    from ompl import base as ob, geometric as og
+
+    n = len(q_start)
+    lo, hi = checker.arm.joint_limits
+    _silenced_seed(cfg.seed)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
