@@ -78,7 +78,14 @@ class Obstacle:
 
     @classmethod
     def convex(cls, name: str, mesh: trimesh.Trimesh, world_T_mesh) -> "Obstacle":
-        """The convex hull of a mesh (a convex part of a receptacle, say), in the mesh's frame."""
+        """The convex hull of a mesh, in the mesh's frame.
+
+        A concave object (a receptacle with a cavity) is one Obstacle per convex part, e.g. the
+        assets' collision parts; its single hull would fill the cavity.
+        """
+        vertices = np.asarray(getattr(mesh, "vertices", ()), np.float64)
+        if vertices.ndim != 2 or len(vertices) < 4 or not np.isfinite(vertices).all():
+            raise YodoError(f"obstacle {name!r}: expected a mesh with >= 4 finite vertices")
         return cls(name, "convex", as_pose(world_T_mesh, name), mesh=mesh)
 
     def shape(self):
@@ -100,6 +107,16 @@ def _positive(name: str, values, n: int) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
+def _checked(obstacles) -> tuple[Obstacle, ...]:
+    obstacles = tuple(obstacles)
+    if not all(isinstance(o, Obstacle) for o in obstacles):
+        raise YodoError("obstacles: expected Obstacle.box / cylinder / convex instances")
+    names = [o.name for o in obstacles]
+    if len(set(names)) != len(names) or ATTACHED in names:
+        raise YodoError(f"obstacle names must be unique and not {ATTACHED!r}, got {names}")
+    return obstacles
+
+
 class CollisionChecker:
     """Is the arm, at joint positions q, in collision with itself, the scene or what it holds?
 
@@ -116,10 +133,7 @@ class CollisionChecker:
             raise YodoError(f"margin_m must be >= 0, got {margin_m}")
         self.arm = arm
         self.margin_m = float(margin_m)
-        self.obstacles: tuple[Obstacle, ...] = tuple(obstacles)
-        names = [o.name for o in self.obstacles]
-        if len(set(names)) != len(names):
-            raise YodoError(f"obstacle names must be unique, got {names}")
+        self.obstacles: tuple[Obstacle, ...] = _checked(obstacles)
         self._attached: tuple[trimesh.Trimesh, np.ndarray] | None = None
         self._data = arm.model.createData()
         self._link_shapes = [(g, convex_hull_shape(geometry_mesh(g).vertices))
@@ -140,7 +154,7 @@ class CollisionChecker:
 
     def set_obstacles(self, obstacles) -> None:
         """Replace the static obstacles (a new episode's receptacle pose, say)."""
-        self.obstacles = tuple(obstacles)
+        self.obstacles = _checked(obstacles)
         self._build()
 
     @property
