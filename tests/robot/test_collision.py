@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import trimesh
 
@@ -56,11 +57,24 @@ def test_margin_and_obstacle_kinds(arm):
 
 
 def test_self_collision_is_detected(arm, checker):
-    # Elbow and wrist folded fully: the flange and the gripper swing into the forearm (link 5).
-    folded = np.array([0.0, 1.0, 0.0, 2.09, 0.0, 2.09, 0.0])
-    hits = checker.colliding_pairs(folded)
-    assert checker.in_collision(folded) == bool(hits)
-    assert any("table" not in pair for pair in hits), hits
+    # Shoulder and elbow folded back: the forearm comes down onto the base.
+    folded = np.array([0.0, -2.02, 0.0, 1.98, -1.27, 1.04, -0.35])
+    # The real link meshes intersect there (not just their hulls) ...
+    meshes = arm.collision_model.copy()
+    names = [g.name for g in meshes.geometryObjects]
+    meshes.addCollisionPair(pin.CollisionPair(names.index("lbr_iiwa_link_0_0"),
+                                              names.index("lbr_iiwa_link_5_0")))
+    assert pin.computeCollisions(arm.model, arm.model.createData(), meshes,
+                                 pin.GeometryData(meshes), folded, True)
+    # ... and the checker reports it.
+    assert checker.in_collision(folded)
+    assert ("lbr_iiwa_link_0_0", "lbr_iiwa_link_5_0") in checker.colliding_pairs(folded)
+
+
+def test_the_wrist_bent_to_its_limit_is_no_self_collision(arm, checker):
+    # Links 5 and 7 around wrist joint 6: their hulls meet, the real links never do.
+    bent = np.array([0.0, 0.5, 0.0, -1.0, 0.0, 2.09, 0.0])
+    assert ("lbr_iiwa_link_5_0", "lbr_iiwa_link_7_0") not in checker.colliding_pairs(bent)
 
 
 def test_attached_object_collides_with_the_scene_not_the_gripper(arm):

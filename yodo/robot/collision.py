@@ -217,6 +217,13 @@ class CollisionChecker:
                 ja, jb = a.parentJoint, b.parentJoint
                 if ja == jb or model.parents[ja] == jb or model.parents[jb] == ja:
                     continue
+                # Two arm links one joint apart (e.g. links 5 and 7 around the wrist joint 6):
+                # their convex hulls fill the elbow between them and meet when it bends, which
+                # the real links do not. The gripper's boxes are still checked against them.
+                arm_links = a.name.startswith("lbr_iiwa_link") and b.name.startswith("lbr_iiwa_link")
+                if arm_links and (model.parents[model.parents[jb]] == ja
+                                  or model.parents[model.parents[ja]] == jb):
+                    continue
                 candidates.append((i, j))
                 geom.addCollisionPair(pin.CollisionPair(i, j))
         data = pin.GeometryData(geom)
