@@ -1,0 +1,375 @@
+"""A privileged ORACLE policy: it reads simulator ground truth, and exists only to prove that each
+simulated task can be solved and that its success check is right. It is never a method of the
+paper's tables (those get camera images only; see yodo.boundary).
+
+Per episode it (1) makes a task-compatible top-down grasp from the object's true pose, (2)
+plans with RRT* to a keypose 5 cm from the receptacle, carrying the object, (3) re-measures how
+the object sits in the hand, then (4) steers the TCP with damped least squares (the Jacobian)
+along the task's insertion waypoints, expressed as object poses in the receptacle frame, (5)
+releases, retreats, and lets the scene settle before the env's check gives the verdict.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from yodo.planning.rrt import PlannerConfig, plan
+from yodo.planning.trajectory import time_parameterize
+from yodo.robot.cell_urdf import GripperSpec
+from yodo.robot.collision import CollisionChecker, Obstacle
+from yodo.robot.kinematics import ArmModel, IKConfig
+from yodo.sim.tasks.checks import box_corners
+
+MM = 1e-3
+
+
+@dataclass
+class OracleConfig:
+    keypose_distance_m: float = 0.05  # the paper's keypose, 5 cm from the receptacle
+    pregrasp_height_m: float = 0.06
+    lift_height_m: float = 0.08
+    speed_m_s: float = 0.06  # Cartesian speed in free space near objects
+    insert_speed_m_s: float = 0.01  # through contact
+    grasp_close_s: float = 0.6
+    release_s: float = 0.4
+    planner_budget_s: float = 3.0
+    seed: int = 0
+
+
+class PolicyFailure(Exception):
+    """A trial-ending failure with one of the env's failure reasons."""
+
+    def __init__(self, reason: str, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+def _rot(axis: str, angle: float) -> np.ndarray:
+    return Rotation.from_euler(axis, angle).as_matrix()
+
+
+def pose(R: np.ndarray, p) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
+STANDING_TILT = np.radians(45.0)
+
+
+class Oracle:
+    def __init__(self, env, cfg: OracleConfig | None = None):
+        self.env = env
+        self.cfg = cfg or OracleConfig()
+        self.spec = GripperSpec()
+        self.arm = ArmModel(self.spec)
+        self.stats = dict(plan_s=[], plans=0)
+        self._q_cmd = None
+        self._opening = self.spec.half_stroke_m
+
+    # --- low-level motion ---------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.env.task.cell.control_hz
+
+    def _send(self, q, opening=None) -> None:
+        if opening is not None:
+            self._opening = opening
+        self._q_cmd = np.asarray(q, np.float64)
+        self.env.command(self._q_cmd, self._opening)
+
+    def _checker(self, attached=None) -> CollisionChecker:
+        obstacles = []
+        for o in self.env.planning_obstacles():
+            if o["kind"] == "box":
+                obstacles.append(Obstacle.box(o["name"], o["size"], o["world_T"]))
+            else:
+                obstacles.append(Obstacle.convex(o["name"], o["mesh"], o["world_T"]))
+        checker = CollisionChecker(self.arm, obstacles, margin_m=0.005)
+        if attached is not None:
+            checker.attach(*attached)
+        return checker
+
+    def _ik(self, world_T_tcp, q_seed, *, checker=None, restarts=0):
+        cfg = IKConfig(restarts=restarts, max_iterations=150)
+        if checker is None:
+            return self.arm.ik(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed, config=cfg)
+        return checker.ik_collision_free(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed,
+                                         config=cfg)
+
+    def move_free(self, world_T_tcp, checker: CollisionChecker) -> None:
+        """RRT* in joint space to an IK solution of the target, then follow it in time."""
+        goal = self._ik(world_T_tcp, self._q_cmd, checker=checker, restarts=30)
+        if not goal.success:
+            raise PolicyFailure("planning_failed", "no collision-free IK for the keypose")
+        result = plan(checker, self._q_cmd, goal.q,
+                      PlannerConfig(time_budget_s=self.cfg.planner_budget_s, seed=self.cfg.seed))
+        self.stats["plans"] += 1
+        self.stats["plan_s"].append(result.plan_s)
+        if not result.success:
+            raise PolicyFailure("planning_failed", result.reason)
+        traj = time_parameterize(result.path, control_period_s=self.dt,
+                                 velocity_limits=self.arm.velocity_limits * 0.5,
+                                 acceleration_limits=self.arm.acceleration_limits * 0.5)
+        for q in traj.q[1:]:
+            self._send(q)
+
+    def move_line(self, world_T_tcp, speed: float) -> None:
+        """Straight-line Cartesian motion of the TCP, each step solved by damped least squares."""
+        start = self.arm.fk(self._q_cmd)
+        dist = np.linalg.norm(world_T_tcp[:3, 3] - start[:3, 3])
+        ang = Rotation.from_matrix(start[:3, :3].T @ world_T_tcp[:3, :3]).magnitude()
+        steps = max(1, int(np.ceil(max(dist / speed, ang / 0.5) / self.dt)))
+        slerp = Slerp([0, 1], Rotation.from_matrix([start[:3, :3], world_T_tcp[:3, :3]]))
+        q = self._q_cmd
+        for k in range(1, steps + 1):
+            s = k / steps
+            target = pose(slerp(s).as_matrix(), (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
+            res = self._ik(target, q)
+            if not res.success:
+                raise PolicyFailure("planning_failed", "Cartesian step left the workspace")
+            q = res.q
+            self._send(q)
+
+    def align(self, world_T_obj_goal: np.ndarray, *, tolerance_m: float = 1e-5,
+              iterations: int = 6) -> None:
+        """Servo the TCP until the object's true pose reaches the goal (before contact).
+
+        With X the unknown hand-to-object transform, including the compliance device's
+        deflection: object = FK(q) X, so the TCP that puts the object at the goal is
+        goal inv(object) FK(q).
+        """
+        for _ in range(iterations):
+            self.env.hold(0.1, self._opening)
+            obj = self.env.object_pose
+            if np.linalg.norm(obj[:3, 3] - world_T_obj_goal[:3, 3]) < tolerance_m:
+                return
+            tcp = world_T_obj_goal @ np.linalg.inv(obj) @ self.arm.fk(self._q_cmd)
+            res = self._ik(tcp, self._q_cmd)
+            if not res.success:
+                raise PolicyFailure("planning_failed", "alignment step left the workspace")
+            self._send(res.q)
+
+    def gripper(self, opening: float, seconds: float) -> None:
+        for _ in range(max(1, round(seconds / self.dt))):
+            self._send(self._q_cmd, opening)
+
+    # --- the episode --------------------------------------------------------------------------
+    def run(self) -> dict:
+        env = self.env
+        t0, sim0 = time.perf_counter(), env.elapsed_steps.item() * self.dt
+        self._q_cmd = env.agent.arm_qpos()
+        detail = ""
+        try:
+            self._solve()
+            env.hold(env.task.settle_s)
+            ok, reason = env.verdict()
+        except PolicyFailure as failure:
+            ok, reason, detail = False, failure.reason, str(failure)
+        sim_s = env.elapsed_steps.item() * self.dt - sim0
+        return dict(success=bool(ok), failure_reason=reason, failure_detail=detail, sim_s=sim_s,
+                    wall_s=time.perf_counter() - t0, plan_s=list(self.stats["plan_s"]))
+
+    def _goal(self, tcp_T_obj: np.ndarray, checker: CollisionChecker):
+        """(waypoints, keypose TCP) of the first goal orientation whose keypose is reachable.
+
+        The goal is symmetric (yaw about the object's axis; a standing battery on either end):
+        candidates are tried nearest the hand's current orientation first.
+        """
+        world_T_rec = self.env.receptacle_pose
+        now = self.arm.fk(self._q_cmd)[:3, :3]
+        options = []
+        for R in self.goal_rotations():
+            waypoints = self.insertion_waypoints(R, tcp_T_obj)  # receptacle_T_object
+            key_tcp = world_T_rec @ waypoints[0] @ np.linalg.inv(tcp_T_obj)
+            turn = Rotation.from_matrix(now.T @ key_tcp[:3, :3]).magnitude()
+            options.append((turn, waypoints, key_tcp))
+        # Past the keypose the object touches the receptacle by design, so the rest of the way
+        # is only checked against the table (the wrist must stay clear of it).
+        table = CollisionChecker(self.arm, [o for o in checker.obstacles if o.name == "table"],
+                                 margin_m=0.002)
+        for _, waypoints, key_tcp in sorted(options, key=lambda o: o[0]):
+            key = self._ik(key_tcp, self._q_cmd, checker=checker, restarts=10)
+            if not key.success:
+                continue
+            q, clear = key.q, True
+            for wp in waypoints[1:]:
+                step = self._ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
+                if not step.success or table.in_collision(step.q):
+                    clear = False
+                    break
+                q = step.q
+            if clear:
+                return waypoints, key_tcp
+        return None
+
+    def _solve(self) -> None:
+        env, cfg = self.env, self.cfg
+        checker = self._checker()
+        mesh = env.object_mesh()
+        for grasp in self.grasp_poses(env.object_pose):
+            pre = grasp.copy()
+            pre[2, 3] += cfg.pregrasp_height_m
+            # The grasp itself touches the table's safety margin: only the pregrasp is checked.
+            expected = np.linalg.inv(grasp) @ env.object_pose
+            if (self._ik(pre, self._q_cmd, checker=checker, restarts=10).success
+                    and self._ik(grasp, self._q_cmd, restarts=10).success
+                    and self._goal(expected, self._checker(attached=(mesh, expected)))):
+                break
+        else:
+            raise PolicyFailure("planning_failed", "no grasp with a reachable goal")
+        self.move_free(pre, checker)
+        self.move_line(grasp, cfg.speed_m_s)
+        self.gripper(0.0, cfg.grasp_close_s)
+        lift = self.arm.fk(self._q_cmd)
+        lift[2, 3] += cfg.lift_height_m
+        self.move_line(lift, cfg.speed_m_s)
+
+        tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        world_T_rec = env.receptacle_pose
+        checker = self._checker(attached=(mesh, tcp_T_obj))
+        goal = self._goal(tcp_T_obj, checker)
+        if goal is None:
+            raise PolicyFailure("planning_failed", "no reachable goal orientation")
+        waypoints, key_tcp = goal
+        self.move_free(key_tcp, checker)
+        env.hold(0.3, self._opening)
+        # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
+        tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        approach, *through = waypoints[1:]
+        self.move_line(world_T_rec @ approach @ np.linalg.inv(tcp_T_obj), cfg.speed_m_s)
+        if env.task_name != "battery_assembly":  # the tight fits: servo out the last error
+            self.align(world_T_rec @ approach)
+            tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        for wp in through:
+            self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), cfg.insert_speed_m_s)
+        self.gripper(self.spec.half_stroke_m, cfg.release_s)
+        up = self.arm.fk(self._q_cmd)
+        up[2, 3] += cfg.keypose_distance_m
+        self.move_line(up, cfg.speed_m_s)
+        if env.task_name == "battery_assembly":
+            self._press_battery()
+
+    def _press_battery(self) -> None:
+        """Closed fingers press the released cell down into the tray, over its seated pose."""
+        ep, cfg = self.env.episode, self.cfg
+        tray, spring = ep.receptacle["params"], ep.receptacle["params"]["spring"]
+        d, length = ep.instance["extents_m"][0], ep.instance["extents_m"][2]
+        top = (tray["floor_thickness_mm"] * MM) + d
+        centre_x = spring["anchor_m"][0] + spring["seated_length_m"] + length / 2
+        tip = self.spec.pad_height_m / 2  # the TCP sits this far above the fingertips
+        self.gripper(0.0, cfg.release_s)
+        R = _rot("z", np.pi / 2) @ TOOL_DOWN  # fingers closed across the tray's long axis
+        world_T_rec = self.env.receptacle_pose
+        for x in (centre_x + length / 4, centre_x - length / 4):
+            above = world_T_rec @ pose(R, [x, 0.0, top + tip + 20 * MM])
+            press = world_T_rec @ pose(R, [x, 0.0, top + tip - 0.5 * MM])
+            self.move_line(above, cfg.speed_m_s)
+            self.move_line(press, cfg.insert_speed_m_s)
+            self.move_line(above, cfg.speed_m_s)
+
+    # --- task knowledge -----------------------------------------------------------------------
+    def grasp_poses(self, world_T_obj: np.ndarray) -> list[np.ndarray]:
+        """Candidate world_T_tcp grasps: fingers across the object's middle (a gear's rim, a
+        battery's diameter), the TCP as low as the fingertips allow.
+
+        To stand a battery up, the hand must end with the cell's axis vertical. From a top-down
+        grasp that means a horizontal gripper, whose wrist then hits the table; so the standing
+        task grasps with the gripper tilted by ``STANDING_TILT`` about its closing axis (the
+        pads stay on the cell's sides) and ends tilted the other way.
+        """
+        inst = self.env.episode.instance
+        middle = np.mean(inst["bounds_m"], axis=0)
+        if self.env.task_name == "battery_assembly":
+            # Near the nub end, so the fingers stay above the walls while the flat end goes in.
+            middle[2] = inst["bounds_m"][1][2] - self.spec.finger_size_m[0] / 2 - 1 * MM
+        centre = world_T_obj[:3, :3] @ middle + world_T_obj[:3, 3]
+        if self.env.category == "gear":
+            yaw = 0.0
+        else:
+            axis = world_T_obj[:3, 2]
+            yaw = float(np.arctan2(axis[1], axis[0]))  # fingers close across the cell's axis
+        tilts = [STANDING_TILT, -STANDING_TILT] if self.env.task_name == "battery_standing" else [0.0]
+        out = []
+        for tilt in tilts:
+            # Lowest fingertip corner above the table by 1.5 mm.
+            reach = (self.spec.pad_height_m / 2 * np.cos(tilt)
+                     + self.spec.finger_size_m[0] / 2 * abs(np.sin(tilt)))
+            R = _rot("z", yaw) @ TOOL_DOWN @ _rot("y", tilt)
+            out.append(pose(R, [centre[0], centre[1], max(centre[2], reach + 1.5 * MM)]))
+        return out
+
+    def goal_rotations(self) -> list[np.ndarray]:
+        """Final object orientations in the receptacle frame (its symmetric copies)."""
+        env = self.env
+        yaws = np.radians(np.arange(0, 360, 45))
+        # The object is symmetric about its own axis: any rotation about it is a goal.
+        if env.task_name == "battery_assembly":  # lying along the tray, flat end at the spring
+            lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+            return [lying @ _rot("z", a) for a in yaws]
+        ups = [_rot("z", a) for a in yaws]
+        if env.task_name == "battery_standing":  # either end down
+            return [R for up in ups for R in (up, up @ _rot("x", np.pi))]
+        return ups
+
+    def insertion_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
+        """Object poses in the receptacle frame: keypose, approach, then through contact."""
+        env, d = self.env, self.cfg.keypose_distance_m
+        ep = env.episode
+        if env.task_name == "battery_assembly":
+            return self._assembly_waypoints(R, tcp_T_obj)
+        # Height of the object's origin above its lowest point in orientation R.
+        rise = -(box_corners(ep.instance["bounds_m"]) @ R.T)[:, 2].min()
+        if env.task_name == "gear_insertion":
+            p = ep.receptacle["params"]
+            top = (p["base_height_mm"] + p["shaft_length_mm"]) * MM
+            levels = [top + d, top + 2 * MM, p["base_height_mm"] * MM + 1 * MM]
+        else:
+            top = ep.receptacle["params"]["height_mm"] * MM
+            levels = [top + d, top + 10 * MM, top + 0.5 * MM]
+        return [pose(R, [0.0, 0.0, z + rise]) for z in levels]
+
+    def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
+        """Tilted, flat end first: over the spring, push it to below its seated length, then
+        lower the far end as far as the fingers clear the tray walls, and let go there: the cell
+        drops into the tray and the spring seats it against the far wall.
+
+        The object's origin is the centre of the flat (negative) end; its z axis runs to the nub.
+        """
+        ep, d = self.env.episode, self.cfg.keypose_distance_m
+        tray, spring = ep.receptacle["params"], ep.receptacle["params"]["spring"]
+        r = ep.instance["extents_m"][0] / 2
+        floor, rim = tray["floor_thickness_mm"] * MM, (tray["floor_thickness_mm"] + tray["wall_height_mm"]) * MM
+        anchor_x = spring["anchor_m"][0]
+
+        def at(theta: float, x_flat: float, lift: float = 0.0) -> np.ndarray:
+            Rt = _rot("y", -theta) @ R  # the nub end up by theta
+            z_flat = floor + r * np.cos(theta) + 0.5 * MM
+            return pose(Rt, [x_flat, 0.0, z_flat + lift])
+
+        def fingertips_clear(theta: float) -> bool:
+            T = at(theta, anchor_x) @ np.linalg.inv(tcp_T_obj)  # receptacle_T_tcp
+            return bool((self._fingertip_corners() @ T[:3, :3].T + T[:3, 3])[:, 2].min()
+                        >= rim + 2 * MM)
+
+        thetas = np.radians(np.arange(5, 61, 1))
+        release = next((t for t in thetas if fingertips_clear(t)), thetas[-1])
+        push = min(release + np.radians(5), np.radians(60))
+        # The tilted flat end's upper rim reaches r sin(theta) back towards the spring.
+        x_out = anchor_x + spring["free_length_m"] + r * np.sin(push) + 2 * MM
+        x_in = anchor_x + spring["seated_length_m"] - 1 * MM
+        return [at(push, x_out, d), at(push, x_out), at(push, x_in), at(release, x_in)]
+
+    def _fingertip_corners(self) -> np.ndarray:
+        """Corners of both finger tips in the TCP frame, fingers closed on the object."""
+        fx, fy, _ = self.spec.finger_size_m
+        q = float(np.max(self.env.agent.finger_qpos()))
+        tip = self.spec.pad_height_m / 2
+        return np.array([[sx * fx / 2, sy * w, tip] for sx in (-1, 1) for sy in (-1, 1)
+                         for w in (q, q + fy)])
