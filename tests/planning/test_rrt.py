@@ -143,6 +143,7 @@ def test_a_held_object_is_carried_over_the_wall(scene):
     assert r.success, r.reason
     states = path_states(r.path, PlannerConfig().resolution_rad)
     assert not any(holding.in_collision(q) for q in states)
-    # Crossing the wall's plane, the rod's tip (15 cm below the TCP) clears its top.
-    crossing = [arm.fk(q)[:3, 3] for q in states if abs(arm.fk(q)[1, 3]) < 0.02]
-    assert crossing and min(p[2] for p in crossing) > 0.25 + 0.15
+    # Where the TCP crosses the wall's plane, the rod's tip (15 cm out along TCP z) is above it.
+    tips = [arm.fk(q) @ np.array([0.0, 0.0, 0.15, 1.0]) for q in states
+            if abs(arm.fk(q)[1, 3]) < 0.02]
+    assert tips and min(tip[2] for tip in tips) > 0.25

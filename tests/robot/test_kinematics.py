@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from yodo.errors import YodoError
-from yodo.robot.cell_urdf import GripperSpec, cell_robot_urdf
+from yodo.robot.cell_urdf import FLANGE_OFFSET_M, GripperSpec, cell_robot_urdf
 from yodo.robot.kinematics import ArmModel, IKConfig, RobotModel, kuka_iiwa_urdf
 
 
@@ -85,9 +85,10 @@ def test_arm_is_the_cell_robot_with_locked_gripper(arm):
     q = np.random.default_rng(0).uniform(*arm.joint_limits)
     q_full = np.concatenate([q, np.zeros(4), [0.015, 0.015]])  # compliance at rest, fingers
     assert np.allclose(arm.fk(q), full.link_pose(q_full, "tcp"), atol=1e-9)
-    # The TCP sits flange_to_tcp below the flange, along the flange's z axis.
+    # The TCP sits flange_to_tcp beyond the flange's face, along the flange's z axis.
     flange = arm.fk(q, "lbr_iiwa_link_7")
-    assert np.allclose(arm.fk(q)[:3, 3], flange[:3, 3] + spec.flange_to_tcp_m * flange[:3, 2])
+    reach = FLANGE_OFFSET_M + spec.flange_to_tcp_m
+    assert np.allclose(arm.fk(q)[:3, 3], flange[:3, 3] + reach * flange[:3, 2])
     # The gripper's boxes are meshes too, posed like the full model's: perception can remove them.
     names = [lm.name for lm in arm.links]
     assert {"gripper_base_0", "finger_left_link_0", "finger_right_link_0"} <= set(names)
