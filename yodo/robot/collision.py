@@ -20,6 +20,7 @@ than the links.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -107,6 +108,19 @@ def _positive(name: str, values, n: int) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
+# Link hulls per arm: qhull over the link meshes is most of a checker's construction, and a
+# policy builds a checker per grasp candidate or attached object.
+_HULLS: "weakref.WeakKeyDictionary[ArmModel, list]" = weakref.WeakKeyDictionary()
+
+
+def _link_hulls(arm: ArmModel) -> list:
+    """(GeometryObject, coal Convex hull) of each collision geometry of the arm, cached."""
+    if arm not in _HULLS:
+        _HULLS[arm] = [(g, convex_hull_shape(geometry_mesh(g).vertices))
+                       for g in arm.collision_model.geometryObjects]
+    return _HULLS[arm]
+
+
 def _checked(obstacles) -> tuple[Obstacle, ...]:
     obstacles = tuple(obstacles)
     if not all(isinstance(o, Obstacle) for o in obstacles):
@@ -136,8 +150,7 @@ class CollisionChecker:
         self.obstacles: tuple[Obstacle, ...] = _checked(obstacles)
         self._attached: tuple[trimesh.Trimesh, np.ndarray] | None = None
         self._data = arm.model.createData()
-        self._link_shapes = [(g, convex_hull_shape(geometry_mesh(g).vertices))
-                             for g in arm.collision_model.geometryObjects]
+        self._link_shapes = _link_hulls(arm)
         self._self_pairs = self._self_collision_pairs()
         self._build()
 
