@@ -149,15 +149,15 @@ def test_ik_is_deterministic_and_honours_accept(arm):
 
 
 def test_arm_bad_input_is_a_clear_error(arm):
-    with pytest.raises(YodoError):
-        arm.fk(np.zeros(13))
-    with pytest.raises(YodoError):
-        arm.jacobian(np.full(7, np.nan))
-    with pytest.raises(YodoError):
-        arm.ik(np.eye(3))
-    with pytest.raises(YodoError):
-        arm.ik(np.full((4, 4), np.nan))
-    with pytest.raises(YodoError):
-        arm.fk(np.zeros(7), "no_such_frame")
-    with pytest.raises(YodoError):
-        ArmModel(gripper_opening_m=0.2)
+    bad_calls = {
+        "13 joint values": lambda: arm.fk(np.zeros(13)),
+        "NaN joints": lambda: arm.jacobian(np.full(7, np.nan)),
+        "3x3 target": lambda: arm.ik(np.eye(3)),
+        "NaN target": lambda: arm.ik(np.full((4, 4), np.nan)),
+        "unknown frame": lambda: arm.fk(np.zeros(7), "no_such_frame"),
+        "opening beyond the stroke": lambda: ArmModel(gripper_opening_m=0.2),
+    }
+    for what, call in bad_calls.items():
+        with pytest.raises(YodoError):
+            call()
+            pytest.fail(what)
