@@ -11,8 +11,8 @@ Planners (``PlannerConfig.algorithm``), both from OMPL's RRT* family:
 - "aorrtc" (the default): AORRTC, asymptotically optimal RRT-Connect (OMPL 2): two trees, so
   a goal tucked between obstacles (a keypose beside a wall, a wrist at its joint limit) is
   reached as easily as the start is left. On ``yodo bench planner`` (20 queries across a
-  wall) it solved every query with a median of 0.15 s, where RRT* with the same budget failed
-  10-15 % of them (no path in 3 s) at a median of 0.3 s.
+  wall, 2 shared cores) it solved every query, median 0.2 s and p90 0.4 s, where RRT* with the
+  same 3 s budget failed 10-15 % of them and took a median of 0.4 s.
 
 When it stops: both are anytime, so a query ends at the first of
 - ``time_budget_s`` elapsed (a hard limit: no solution by then is a failure, not a hang);
