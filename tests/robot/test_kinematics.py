@@ -1,4 +1,4 @@
-"""The robot's kinematics (pinocchio): FK against pybullet's, meshes, the cell arm's Jacobian and IK."""
+"""The robot's kinematics (pinocchio): FK against pybullet's, meshes, the cell arm's J and IK."""
 
 from __future__ import annotations
 

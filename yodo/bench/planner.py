@@ -1,4 +1,4 @@
-"""`yodo bench planner`: joint-space RRT*-family plan time and success around a wall, and the cost of its parts.
+"""`yodo bench planner`: joint-space plan time and success around a wall, and its parts' cost.
 
 Scene: the cell's arm with its base 0.55 m behind the workspace centre, a 1.2 x 0.8 m table
 (top at z = 0) and a wall on it, 0.25 m high, 0.4 m long and 4 cm thick, across the

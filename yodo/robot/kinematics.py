@@ -198,7 +198,7 @@ class IKConfig:
     rotation_tolerance_rad: float = 1e-3
     max_iterations: int = 100  # per attempt
     restarts: int = 30  # random restarts after the seeded attempt
-    damping: float = 1e-4  # lambda^2 of (J J^T + lambda^2 I): keeps steps bounded near singularities
+    damping: float = 1e-4  # lambda^2 in (J J^T + lambda^2 I): bounded steps near singularities
     max_step_rad: float = 0.4  # per iteration, so one step cannot jump across the workspace
     # An attempt that shrinks its error by less than this factor over `stall_window` iterations
     # is stuck (a joint limit or a local minimum): restarting is cheaper than waiting.
@@ -232,7 +232,8 @@ class ArmModel(RobotModel):
         self.spec = spec or GripperSpec()
         opening = self.spec.stroke_m if gripper_opening_m is None else float(gripper_opening_m)
         if not 0.0 <= opening <= self.spec.stroke_m:
-            raise YodoError(f"gripper_opening_m must be in [0, {self.spec.stroke_m}], got {opening}")
+            raise YodoError(f"gripper_opening_m must be in [0, {self.spec.stroke_m}], "
+                            f"got {opening}")
         self.gripper_opening_m = opening
         urdf_path = cell_robot_urdf(self.spec, visual=geometry == "visual")
         full, geom = _load(urdf_path, geometry)
