@@ -46,7 +46,7 @@ class TaskConfig:
     receptacle_region_m: tuple[tuple[float, float], tuple[float, float]] = ((0.45, 0.62),
                                                                             (0.12, 0.28))
     obstacle: bool = False  # a wall between the object's and the receptacle's regions (Fig. 5d)
-    obstacle_size_m: tuple[float, float, float] = (0.30, 0.02, 0.25)
+    obstacle_size_m: tuple[float, float, float] = (0.30, 0.02, 0.20)  # below the home pose
     obstacle_center_xy_m: tuple[float, float] = (0.53, -0.03)
     settle_s: float = 2.0  # the paper's checks run after release and settling
     cell: CellConfig = field(default_factory=CellConfig)
@@ -249,10 +249,15 @@ class YodoTaskEnv(BaseEnv):
         return trimesh.load(path, force="mesh")
 
     def command(self, arm_q, opening_half_m: float) -> None:
-        """One control step towards arm joint targets and a finger target (pad half-opening)."""
+        """One control step towards arm joint targets and a finger target (pad half-opening).
+
+        Unlike ``step`` it skips the per-step observation, reward and success check, which
+        cost more than the physics; runners call ``verdict()`` when they need it.
+        """
         action = np.concatenate([np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS)),
                                  [opening_half_m]]).astype(np.float32)
-        self.step(action)
+        self._step_action(torch.as_tensor(action[None]))
+        self._elapsed_steps += 1
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
         """Keep the current arm targets for a while (settling after release)."""
