@@ -80,9 +80,10 @@ def test_failures_are_reasons_not_exceptions(scene):
     beyond = q_goal.copy()
     beyond[0] = 3.1
     assert plan(checker, q_start, beyond).reason == "goal_out_of_limits"
-    # A budget spent before the first iteration: the search gives up, it does not hang.
+    # A budget spent before the search's first iteration (the start and goal checks alone
+    # outlast a nanosecond): the planner gives up, it does not hang.
     for algorithm in ("aorrtc", "rrtstar"):
-        r = plan(checker, q_start, q_goal, PlannerConfig(algorithm=algorithm, time_budget_s=1e-3))
+        r = plan(checker, q_start, q_goal, PlannerConfig(algorithm=algorithm, time_budget_s=1e-9))
         assert not r.success and r.reason == "no_path_within_budget", algorithm
         assert r.plan_s < 0.5 and r.path.shape == (0, 7) and r.cost_rad == np.inf
     with pytest.raises(YodoError):
