@@ -4,8 +4,10 @@ What is checked, at joint positions q of an ``ArmModel``:
 
 - the arm's and gripper's links against each other, as convex hulls of their collision meshes
   (exact enough at planning margins and an order of magnitude faster than the meshes). Pairs
-  on the same or adjacent joints are skipped (they touch by construction), and so are pairs
-  already in contact at the neutral pose (touching in the CAD model, never a real collision);
+  on the same or adjacent joints are skipped (they touch by construction), so are arm links
+  one joint apart (their hulls meet at a bent joint; the meshes never did, in 20 000 random
+  configurations and at the wrist's limits), and so are pairs already in contact at the
+  neutral pose (touching in the CAD model, never a real collision);
 - every moving link against static obstacles given in the world frame: boxes, cylinders and
   convex meshes (the table, the receptacle's convex parts, an obstacle). The base link never
   moves, so it is not checked against them;
