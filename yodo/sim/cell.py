@@ -52,6 +52,7 @@ class CellConfig:
     arm_stiffness: float = 1e5  # N m / rad: a position-controlled KUKA barely yields
     arm_damping: float = 500.0  # near critical; more lags the targets (targets carry no velocity)
     arm_force_limit: float = 300.0
+    arm_solver_position_iterations: int = 8
     gripper_stiffness: float = 3000.0  # N / m: 63 N on a 42 mm gear, 16 N on an AAA cell
     gripper_damping: float = 60.0
     gripper_force_limit_n: float = 200.0
@@ -124,6 +125,13 @@ class YodoIIWAHandE(BaseAgent):
             d = c.compliance_lateral_damping if lateral else c.compliance_tilt_damping
             joints[name].set_drive_properties(k, d, force_limit=1e4)
             joints[name].set_drive_target(0.0)
+        # PhysX solves an island at the most iterations any of its bodies asks for: the arm
+        # alone in free motion gets by with fewer, and still gets 20 when holding an object.
+        self.robot._objs[0].set_solver_position_iterations(c.arm_solver_position_iterations)
+        # PhysX joints of the arm then the fingers (one env): the runners' fast command path.
+        physx_joints = self.robot._objs[0].get_active_joints()
+        names = [j.name for j in self.robot.active_joints]  # same order, without scene prefixes
+        self.drive_joints = [physx_joints[names.index(n)] for n in (*ARM_JOINTS, *FINGER_JOINTS)]
 
     @property
     def _controller_configs(self):
@@ -155,15 +163,22 @@ class YodoIIWAHandE(BaseAgent):
         return self.robot.links_map[name].pose.to_transformation_matrix()[0].cpu().numpy()
 
 
-def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
-    """A static box whose top face is the world plane z = 0."""
-    sx, sy, sz = cfg.table_size_m
+def add_static_box(scene: sapien.Scene, name: str, size, centre) -> sapien.Entity:
+    """A static box collider of full extents ``size`` centred at ``centre`` (world frame)."""
+    sx, sy, sz = size
     component = sapien.physx.PhysxRigidStaticComponent()
     component.attach(sapien.physx.PhysxCollisionShapeBox(
         half_size=[sx / 2, sy / 2, sz / 2], material=sapien.physx.get_default_material()))
     entity = sapien.Entity()
-    entity.name = "table"
+    entity.name = name
     entity.add_component(component)
-    entity.pose = sapien.Pose([cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2])
+    entity.pose = sapien.Pose(list(map(float, centre)))
     scene.add_entity(entity)
     return entity
+
+
+def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
+    """The table: its top face is the world plane z = 0."""
+    sz = cfg.table_size_m[2]
+    return add_static_box(scene, "table", cfg.table_size_m,
+                          (cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2))

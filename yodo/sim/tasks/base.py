@@ -28,9 +28,12 @@ from mani_skill.envs.sapien_env import BaseEnv
 
 from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
+from yodo.observation import Observation
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
 from yodo.sim.actors import build_actor
-from yodo.sim.cell import AGENT_UID, CellConfig, HOME_QPOS, add_table, cell_physics
+from yodo.sim.camera import CameraConfig
+from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
+                           cell_physics)
 
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
                    "spring_not_compressed", "outside", "not_released", "planning_failed",
@@ -50,6 +53,7 @@ class TaskConfig:
     obstacle_center_xy_m: tuple[float, float] = (0.53, -0.03)
     settle_s: float = 2.0  # the paper's checks run after release and settling
     cell: CellConfig = field(default_factory=CellConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
 
 
 @dataclass
@@ -159,7 +163,8 @@ class YodoTaskEnv(BaseEnv):
         self.agent.robot.set_qpos(torch.as_tensor(qpos[None], dtype=torch.float32))
         self.agent.robot.set_qvel(torch.zeros((1, len(qpos))))
         self._initialize_task_extras()
-        self._collision_impulse = 0.0
+        self._last_command = None
+        self._camera = None  # a new scene: the camera is rebuilt on the next observe()
 
     def evaluate(self) -> dict:
         success, reason = self.verdict()
@@ -191,17 +196,8 @@ class YodoTaskEnv(BaseEnv):
                 if r.get("for_instance") == instance["name"] and r["kind"] == kind]
 
     def _add_obstacle(self, scene: sapien.Scene) -> sapien.Entity:
-        sx, sy, sz = self.task.obstacle_size_m
-        component = sapien.physx.PhysxRigidStaticComponent()
-        component.attach(sapien.physx.PhysxCollisionShapeBox(
-            half_size=[sx / 2, sy / 2, sz / 2], material=sapien.physx.get_default_material()))
-        entity = sapien.Entity()
-        entity.name = "obstacle"
-        entity.add_component(component)
-        cx, cy = self.task.obstacle_center_xy_m
-        entity.pose = sapien.Pose([cx, cy, sz / 2])
-        scene.add_entity(entity)
-        return entity
+        (cx, cy), sz = self.task.obstacle_center_xy_m, self.task.obstacle_size_m[2]
+        return add_static_box(scene, "obstacle", self.task.obstacle_size_m, (cx, cy, sz / 2))
 
     @property
     def object_pose(self) -> np.ndarray:
@@ -213,6 +209,46 @@ class YodoTaskEnv(BaseEnv):
 
     def object_in_receptacle_frame(self) -> np.ndarray:
         return np.linalg.inv(self.receptacle_pose) @ self.object_pose
+
+    def observe(self) -> Observation:
+        """A camera frame of the cell and the robot's joint state (what a policy may see).
+
+        The camera (``TaskConfig.camera``) is mounted at ``CellConfig.world_T_camera``; it is
+        built on the first call of an episode and mirrors the robot's links (through its
+        kinematics at the measured joints), the object and the receptacle every frame.
+        """
+        if self._camera is None:
+            self._camera = self._build_camera()
+        camera, robot = self._camera
+        q_full = self.agent.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
+        for k, T in enumerate(robot.mesh_poses(q_full)):
+            camera.set_pose(f"robot/{k}", T)
+        camera.set_pose("object", self.object_pose)
+        t = float(self.elapsed_steps.item()) / self.task.cell.control_hz
+        fingers = self.agent.finger_qpos()
+        return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
+
+    def _build_camera(self):
+        from yodo.robot.kinematics import RobotModel
+        from yodo.sim.camera import make_camera
+
+        camera = make_camera(self.task.camera)
+        camera.set_camera_pose(self.task.cell.world_T_camera)
+        sx, sy, sz = self.task.cell.table_size_m
+        camera.add_actor("table", trimesh.creation.box((sx, sy, sz)), static=True)
+        camera.set_pose("table", pose_matrix(self._table))
+        rec = self._root / self.episode.receptacle["mesh"]
+        camera.add_actor("receptacle", trimesh.load(rec, force="mesh"), static=True)
+        camera.set_pose("receptacle", self.receptacle_pose)
+        if self._obstacle is not None:
+            camera.add_actor("obstacle", trimesh.creation.box(self.task.obstacle_size_m),
+                             static=True)
+            camera.set_pose("obstacle", pose_matrix(self._obstacle))
+        camera.add_actor("object", self.object_mesh())
+        robot = RobotModel(self.agent.urdf_path, geometry="collision")
+        for k, link in enumerate(robot.links):
+            camera.add_actor(f"robot/{k}", link.mesh, albedo=0.4)
+        return camera, robot
 
     def gripper_touches_object(self) -> bool:
         fingers = {self.agent.robot.links_map[n]._objs[0] for n in FINGER_LINKS}
@@ -251,19 +287,29 @@ class YodoTaskEnv(BaseEnv):
     def command(self, arm_q, opening_half_m: float) -> None:
         """One control step towards arm joint targets and a finger target (pad half-opening).
 
-        Unlike ``step`` it skips the per-step observation, reward and success check, which
-        cost more than the physics; runners call ``verdict()`` when they need it.
+        The runners' fast path: it writes the same PD targets as the ``pd_joint_pos``
+        controller straight to PhysX and steps the physics, skipping ManiSkill's per-step
+        controller, observation, reward and success check, which cost several times the
+        physics. ``step(action)`` remains the gym API. Runners call ``verdict()`` when needed.
         """
-        action = np.concatenate([np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS)),
-                                 [opening_half_m]]).astype(np.float32)
-        self._step_action(torch.as_tensor(action[None]))
+        q = np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS))
+        if not np.isfinite(q).all() or not np.isfinite(opening_half_m):
+            raise YodoError(f"command: arm targets and opening must be finite, got {q}, {opening_half_m}")
+        joints = self.agent.drive_joints
+        for joint, target in zip(joints[:len(ARM_JOINTS)], q):
+            joint.set_drive_target(float(target))
+        for joint in joints[len(ARM_JOINTS):]:
+            joint.set_drive_target(float(opening_half_m))
+        self._last_command = (q, float(opening_half_m))
+        for _ in range(self._sim_steps_per_control):
+            self.scene.px.step()
         self._elapsed_steps += 1
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
         """Keep the current arm targets for a while (settling after release)."""
-        q = self.agent.controller.controllers["arm"]._target_qpos
-        q = q[0].cpu().numpy() if q is not None else self.agent.arm_qpos()
+        q, last_opening = self._last_command or (self.agent.arm_qpos(), None)
         if opening_half_m is None:
-            opening_half_m = float(self.agent.finger_qpos()[0])
+            opening_half_m = (last_opening if last_opening is not None
+                              else float(self.agent.finger_qpos()[0]))
         for _ in range(max(1, round(seconds * self.task.cell.control_hz))):
             self.command(q, opening_half_m)
