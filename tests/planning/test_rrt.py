@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import trimesh
 
 from yodo.errors import YodoError
 from yodo.planning.rrt import PlannerConfig, path_states, plan
@@ -79,9 +80,10 @@ def test_failures_are_reasons_not_exceptions(scene):
     beyond = q_goal.copy()
     beyond[0] = 3.1
     assert plan(checker, q_start, beyond).reason == "goal_out_of_limits"
-    # A budget spent before the first iteration: the search gives up, it does not hang.
+    # A budget spent before the search's first iteration (the start and goal checks alone
+    # outlast a nanosecond): the planner gives up, it does not hang.
     for algorithm in ("aorrtc", "rrtstar"):
-        r = plan(checker, q_start, q_goal, PlannerConfig(algorithm=algorithm, time_budget_s=1e-3))
+        r = plan(checker, q_start, q_goal, PlannerConfig(algorithm=algorithm, time_budget_s=1e-9))
         assert not r.success and r.reason == "no_path_within_budget", algorithm
         assert r.plan_s < 0.5 and r.path.shape == (0, 7) and r.cost_rad == np.inf
     with pytest.raises(YodoError):
@@ -129,3 +131,20 @@ def test_time_parameterisation_edge_cases():
     with pytest.raises(YodoError):
         time_parameterize(np.zeros((2, 7)), control_period_s=0.01, velocity_limits=-1.0,
                           acceleration_limits=1.0)
+
+
+def test_a_held_object_is_carried_over_the_wall(scene):
+    checker, q_start, q_goal = scene
+    arm = checker.arm
+    holding = CollisionChecker(arm, checker.obstacles, margin_m=checker.margin_m)
+    rod = trimesh.creation.cylinder(radius=0.015, height=0.15)
+    holding.attach(rod, _at(0.0, 0.0, 0.075))  # 15 cm sticking out of the fingers
+    assert not holding.in_collision(q_start) and not holding.in_collision(q_goal)
+    r = plan(holding, q_start, q_goal, PlannerConfig(seed=0))
+    assert r.success, r.reason
+    states = path_states(r.path, PlannerConfig().resolution_rad)
+    assert not any(holding.in_collision(q) for q in states)
+    # Where the TCP crosses the wall's plane, the rod's tip (15 cm out along TCP z) is above it.
+    tips = [arm.fk(q) @ np.array([0.0, 0.0, 0.15, 1.0]) for q in states
+            if abs(arm.fk(q)[1, 3]) < 0.02]
+    assert tips and min(tip[2] for tip in tips) > 0.25

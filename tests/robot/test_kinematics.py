@@ -1,4 +1,4 @@
-"""The robot's kinematics (pinocchio): FK against pybullet's, meshes, the cell arm's Jacobian and IK."""
+"""The robot's kinematics (pinocchio): FK against pybullet's, meshes, the cell arm's J and IK."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from yodo.errors import YodoError
-from yodo.robot.cell_urdf import GripperSpec, cell_robot_urdf
+from yodo.robot.cell_urdf import FLANGE_OFFSET_M, GripperSpec, cell_robot_urdf
 from yodo.robot.kinematics import ArmModel, IKConfig, RobotModel, kuka_iiwa_urdf
 
 
@@ -85,9 +85,10 @@ def test_arm_is_the_cell_robot_with_locked_gripper(arm):
     q = np.random.default_rng(0).uniform(*arm.joint_limits)
     q_full = np.concatenate([q, np.zeros(4), [0.015, 0.015]])  # compliance at rest, fingers
     assert np.allclose(arm.fk(q), full.link_pose(q_full, "tcp"), atol=1e-9)
-    # The TCP sits flange_to_tcp below the flange, along the flange's z axis.
+    # The TCP sits flange_to_tcp beyond the flange's face, along the flange's z axis.
     flange = arm.fk(q, "lbr_iiwa_link_7")
-    assert np.allclose(arm.fk(q)[:3, 3], flange[:3, 3] + spec.flange_to_tcp_m * flange[:3, 2])
+    reach = FLANGE_OFFSET_M + spec.flange_to_tcp_m
+    assert np.allclose(arm.fk(q)[:3, 3], flange[:3, 3] + reach * flange[:3, 2])
     # The gripper's boxes are meshes too, posed like the full model's: perception can remove them.
     names = [lm.name for lm in arm.links]
     assert {"gripper_base_0", "finger_left_link_0", "finger_right_link_0"} <= set(names)
@@ -148,15 +149,15 @@ def test_ik_is_deterministic_and_honours_accept(arm):
 
 
 def test_arm_bad_input_is_a_clear_error(arm):
-    with pytest.raises(YodoError):
-        arm.fk(np.zeros(13))
-    with pytest.raises(YodoError):
-        arm.jacobian(np.full(7, np.nan))
-    with pytest.raises(YodoError):
-        arm.ik(np.eye(3))
-    with pytest.raises(YodoError):
-        arm.ik(np.full((4, 4), np.nan))
-    with pytest.raises(YodoError):
-        arm.fk(np.zeros(7), "no_such_frame")
-    with pytest.raises(YodoError):
-        ArmModel(gripper_opening_m=0.2)
+    bad_calls = {
+        "13 joint values": lambda: arm.fk(np.zeros(13)),
+        "NaN joints": lambda: arm.jacobian(np.full(7, np.nan)),
+        "3x3 target": lambda: arm.ik(np.eye(3)),
+        "NaN target": lambda: arm.ik(np.full((4, 4), np.nan)),
+        "unknown frame": lambda: arm.fk(np.zeros(7), "no_such_frame"),
+        "opening beyond the stroke": lambda: ArmModel(gripper_opening_m=0.2),
+    }
+    for what, call in bad_calls.items():
+        with pytest.raises(YodoError):
+            call()
+            pytest.fail(what)

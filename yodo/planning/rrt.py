@@ -11,8 +11,8 @@ Planners (``PlannerConfig.algorithm``), both from OMPL's RRT* family:
 - "aorrtc" (the default): AORRTC, asymptotically optimal RRT-Connect (OMPL 2): two trees, so
   a goal tucked between obstacles (a keypose beside a wall, a wrist at its joint limit) is
   reached as easily as the start is left. On ``yodo bench planner`` (20 queries across a
-  wall) it solved every query with a median of 0.15 s, where RRT* with the same budget failed
-  10-15 % of them (no path in 3 s) at a median of 0.3 s.
+  wall, 2 shared cores) it solved every query, median 0.2 s and p90 0.4 s, where RRT* with the
+  same 3 s budget failed 10-15 % of them and took a median of 0.4 s.
 
 When it stops: both are anytime, so a query ends at the first of
 - ``time_budget_s`` elapsed (a hard limit: no solution by then is a failure, not a hang);
@@ -117,12 +117,12 @@ def _path_array(path, n: int) -> np.ndarray:
 def plan(checker: CollisionChecker, q_start, q_goal,
          config: PlannerConfig | None = None) -> PlanResult:
     """Plan a collision-free joint-space path from q_start to q_goal (see the module doc)."""
-    from ompl import base as ob, geometric as og, util as ou
+    from ompl import util as ou
 
     cfg = config or PlannerConfig()
     t0 = time.perf_counter()
     arm = checker.arm
-    q_start, q_goal = arm._check_q(q_start), arm._check_q(q_goal)
+    q_start, q_goal = arm.check_q(q_start), arm.check_q(q_goal)
     n = arm.nq
     lo, hi = arm.joint_limits
 
@@ -137,8 +137,22 @@ def plan(checker: CollisionChecker, q_start, q_goal,
         if checker.in_collision(q):
             return failed(collision_reason)
 
-    _silenced_seed(cfg.seed)
+    level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_WARN)  # OMPL's per-query "Info:" lines are noise in a trial's log
+    try:
+        return _search(checker, q_start, q_goal, cfg, t0, failed)
+    finally:
+        ou.setLogLevel(level)
+
+
+def _search(checker: CollisionChecker, q_start: np.ndarray, q_goal: np.ndarray,
+            cfg: PlannerConfig, t0: float, failed) -> PlanResult:
+    """The OMPL part of ``plan``: start and goal are valid, the log is quiet."""
+    from ompl import base as ob, geometric as og
+
+    n = len(q_start)
+    lo, hi = checker.arm.joint_limits
+    _silenced_seed(cfg.seed)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):

@@ -4,8 +4,10 @@ What is checked, at joint positions q of an ``ArmModel``:
 
 - the arm's and gripper's links against each other, as convex hulls of their collision meshes
   (exact enough at planning margins and an order of magnitude faster than the meshes). Pairs
-  on the same or adjacent joints are skipped (they touch by construction), and so are pairs
-  already in contact at the neutral pose (touching in the CAD model, never a real collision);
+  on the same or adjacent joints are skipped (they touch by construction), so are arm links
+  one joint apart (their hulls meet at a bent joint; the meshes never did, in 20 000 random
+  configurations and at the wrist's limits), and so are pairs already in contact at the
+  neutral pose (touching in the CAD model, never a real collision);
 - every moving link against static obstacles given in the world frame: boxes, cylinders and
   convex meshes (the table, the receptacle's convex parts, an obstacle). The base link never
   moves, so it is not checked against them;
@@ -20,6 +22,7 @@ than the links.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,7 +81,14 @@ class Obstacle:
 
     @classmethod
     def convex(cls, name: str, mesh: trimesh.Trimesh, world_T_mesh) -> "Obstacle":
-        """The convex hull of a mesh (a convex part of a receptacle, say), in the mesh's frame."""
+        """The convex hull of a mesh, in the mesh's frame.
+
+        A concave object (a receptacle with a cavity) is one Obstacle per convex part, e.g. the
+        assets' collision parts; its single hull would fill the cavity.
+        """
+        vertices = np.asarray(getattr(mesh, "vertices", ()), np.float64)
+        if vertices.ndim != 2 or len(vertices) < 4 or not np.isfinite(vertices).all():
+            raise YodoError(f"obstacle {name!r}: expected a mesh with >= 4 finite vertices")
         return cls(name, "convex", as_pose(world_T_mesh, name), mesh=mesh)
 
     def shape(self):
@@ -100,6 +110,29 @@ def _positive(name: str, values, n: int) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
+# Link hulls per arm: qhull over the link meshes is most of a checker's construction, and a
+# policy builds a checker per grasp candidate or attached object.
+_HULLS: "weakref.WeakKeyDictionary[ArmModel, list]" = weakref.WeakKeyDictionary()
+
+
+def _link_hulls(arm: ArmModel) -> list:
+    """(GeometryObject, coal Convex hull) of each collision geometry of the arm, cached."""
+    if arm not in _HULLS:
+        _HULLS[arm] = [(g, convex_hull_shape(geometry_mesh(g).vertices))
+                       for g in arm.collision_model.geometryObjects]
+    return _HULLS[arm]
+
+
+def _checked(obstacles) -> tuple[Obstacle, ...]:
+    obstacles = tuple(obstacles)
+    if not all(isinstance(o, Obstacle) for o in obstacles):
+        raise YodoError("obstacles: expected Obstacle.box / cylinder / convex instances")
+    names = [o.name for o in obstacles]
+    if len(set(names)) != len(names) or ATTACHED in names:
+        raise YodoError(f"obstacle names must be unique and not {ATTACHED!r}, got {names}")
+    return obstacles
+
+
 class CollisionChecker:
     """Is the arm, at joint positions q, in collision with itself, the scene or what it holds?
 
@@ -116,14 +149,10 @@ class CollisionChecker:
             raise YodoError(f"margin_m must be >= 0, got {margin_m}")
         self.arm = arm
         self.margin_m = float(margin_m)
-        self.obstacles: tuple[Obstacle, ...] = tuple(obstacles)
-        names = [o.name for o in self.obstacles]
-        if len(set(names)) != len(names):
-            raise YodoError(f"obstacle names must be unique, got {names}")
+        self.obstacles: tuple[Obstacle, ...] = _checked(obstacles)
         self._attached: tuple[trimesh.Trimesh, np.ndarray] | None = None
         self._data = arm.model.createData()
-        self._link_shapes = [(g, convex_hull_shape(geometry_mesh(g).vertices))
-                             for g in arm.collision_model.geometryObjects]
+        self._link_shapes = _link_hulls(arm)
         self._self_pairs = self._self_collision_pairs()
         self._build()
 
@@ -140,7 +169,7 @@ class CollisionChecker:
 
     def set_obstacles(self, obstacles) -> None:
         """Replace the static obstacles (a new episode's receptacle pose, say)."""
-        self.obstacles = tuple(obstacles)
+        self.obstacles = _checked(obstacles)
         self._build()
 
     @property
@@ -153,13 +182,13 @@ class CollisionChecker:
         """True if any checked pair is closer than the margin at q (stops at the first)."""
         pin = self._pin
         return bool(pin.computeCollisions(self.arm.model, self._data, self._broadphase,
-                                          self.arm._check_q(q), True))
+                                          self.arm.check_q(q), True))
 
     def colliding_pairs(self, q) -> list[tuple[str, str]]:
         """Names of every colliding pair at q, for diagnostics (slower than in_collision)."""
         pin = self._pin
         pin.computeCollisions(self.arm.model, self._data, self._geom, self._gdata,
-                              self.arm._check_q(q), False)
+                              self.arm.check_q(q), False)
         objects = self._geom.geometryObjects
         return [(objects[p.first].name, objects[p.second].name)
                 for p, res in zip(self._geom.collisionPairs, self._gdata.collisionResults)
@@ -167,7 +196,7 @@ class CollisionChecker:
 
     def is_valid(self, q) -> bool:
         """Within the joint limits and collision-free."""
-        q = self.arm._check_q(q)
+        q = self.arm.check_q(q)
         lo, hi = self.arm.joint_limits
         return bool(np.all(q >= lo) and np.all(q <= hi)) and not self.in_collision(q)
 
