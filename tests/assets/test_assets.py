@@ -87,7 +87,8 @@ def test_battery_receptacles_match_their_cells(built_assets):
         room_m = (r["params"]["inner_length_mm"] - cell["length_mm"]) * 1e-3
         assert 0 < room_m <= spring["free_length_m"] / 2  # must compress the spring to half or less
         assert r["params"]["inner_width_mm"] > cell["diameter_mm"]
-        assert r["params"]["wall_height_mm"] >= 0.5 * cell["diameter_mm"]
+        # Below the equator, so a gripper holding the cell there clears them; high enough to box it.
+        assert 0.3 * cell["diameter_mm"] <= r["params"]["wall_height_mm"] < 0.5 * cell["diameter_mm"]
 
 
 def _tree_digest(root: Path) -> str:

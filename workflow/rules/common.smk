@@ -8,3 +8,13 @@
 
 wildcard_constraints:
     category="[a-z][a-z0-9_]*",
+
+
+# The oracle's settings (config oracle.settings) as per-setting JSON paths, and each task's category.
+def oracle_setting_files():
+    return [f"{RESULTS}/oracle/settings/{s['task']}_{s.get('tolerance_mm', 'none')}.json"
+            for s in config["oracle"]["settings"]]
+
+
+TASK_CATEGORY = {"gear_insertion": "gear", "battery_standing": "battery",
+                 "battery_assembly": "battery"}

@@ -1,15 +1,6 @@
 # The privileged ORACLE (ground truth): proves every task setting solvable. Never a paper method.
 
 
-def oracle_setting_files():
-    return [f"{RESULTS}/oracle/settings/{s['task']}_{s.get('tolerance_mm', 'none')}.json"
-            for s in config["oracle"]["settings"]]
-
-
-TASK_CATEGORY = {"gear_insertion": "gear", "battery_standing": "battery",
-                 "battery_assembly": "battery"}
-
-
 rule oracle:
     input:
         lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
@@ -24,11 +15,12 @@ rule oracle:
         episodes=config["oracle"]["episodes"],
         seed=config["seed"],
         assets=f"{RESULTS}/assets",
+        run_dir=lambda w: f"{RESULTS}/oracle/.hydra_run/{w.task}_{w.tolerance}",
     threads: 1
     shell:
         "yodo oracle task={wildcards.task} tolerance_mm={params.tolerance} "
         "episodes={params.episodes} seed={params.seed} assets_dir={params.assets} out={output} "
-        "hydra.run.dir={RESULTS}/oracle/.hydra_run/{wildcards.task}_{wildcards.tolerance} > {log} 2>&1"
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"
 
 
 rule oracle_summary:
@@ -42,6 +34,7 @@ rule oracle_summary:
         f"{RESULTS}/benchmarks/oracle/summary.tsv"
     params:
         inputs=lambda w, input: ",".join(input),
+        run_dir=f"{RESULTS}/oracle/.hydra_run/summary",
     shell:
         "yodo oracle-summary 'inputs=[{params.inputs}]' out={output} "
-        "hydra.run.dir={RESULTS}/oracle/.hydra_run/summary > {log} 2>&1"
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"
