@@ -62,6 +62,7 @@ def pose(R: np.ndarray, p) -> np.ndarray:
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
 STANDING_TILT = np.radians(45.0)
 LIMIT_ROOM_RAD = 0.15
+KEY_RESTARTS = 6
 
 
 class Oracle:
@@ -72,6 +73,7 @@ class Oracle:
         self.arm = ArmModel(self.spec)
         self.stats = dict(plan_s=[], plans=0)
         self._q_cmd = None
+        self._key_q = None  # the keypose's joints, once a goal is chosen
         self._opening = self.spec.half_stroke_m
 
     # --- low-level motion ---------------------------------------------------------------------
@@ -189,7 +191,8 @@ class Oracle:
         return dict(success=bool(ok), failure_reason=reason, failure_detail=detail, sim_s=sim_s,
                     wall_s=time.perf_counter() - t0, plan_s=list(self.stats["plan_s"]))
 
-    def _goal(self, tcp_T_obj: np.ndarray, checker: CollisionChecker):
+    def _goal(self, tcp_T_obj: np.ndarray, checker: CollisionChecker, *,
+              limit_room_rad: float = LIMIT_ROOM_RAD):
         """(waypoints, keypose TCP, its joints) of the first goal orientation whose keypose and
         insertion path are reachable.
 
@@ -211,21 +214,29 @@ class Oracle:
         lo, hi = self.arm.joint_limits
 
         def roomy(q) -> bool:  # the hand is re-measured later: leave room to correct
-            return bool(np.all(q > lo + LIMIT_ROOM_RAD) and np.all(q < hi - LIMIT_ROOM_RAD))
+            return bool(np.all(q > lo + limit_room_rad) and np.all(q < hi - limit_room_rad))
 
-        for _, waypoints, key_tcp in sorted(options, key=lambda o: o[0]):
-            key = self._ik(key_tcp, self._q_cmd, checker=checker, restarts=10)
-            if not key.success or not roomy(key.q):
-                continue
-            q, clear = key.q, True
+        def path_clear(q, waypoints) -> bool:
             for wp in waypoints[1:]:
                 step = self._ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
                 if not step.success or not roomy(step.q) or table.in_collision(step.q):
-                    clear = False
-                    break
+                    return False
                 q = step.q
-            if clear:
-                return waypoints, key_tcp, key.q
+            return True
+
+        # Several arm configurations per goal: the one found before the grasp first, then the
+        # current one, then seeded random restarts (IK branches differ in how the path goes).
+        seeds = [q for q in (self._key_q, self._q_cmd) if q is not None]
+        for _, waypoints, key_tcp in sorted(options, key=lambda o: o[0]):
+            for attempt in range(len(seeds) + KEY_RESTARTS):
+                seed_q = seeds[attempt] if attempt < len(seeds) else None
+                key = self.arm.ik(key_tcp, q_seed=seed_q, seed=self.cfg.seed + attempt,
+                                  config=IKConfig(restarts=0 if seed_q is not None else 1,
+                                                  max_iterations=150),
+                                  accept=lambda q: not checker.in_collision(q))
+                if key.success and roomy(key.q) and path_clear(key.q, waypoints):
+                    self._key_q = key.q
+                    return waypoints, key_tcp, key.q
         return None
 
     def _solve(self) -> None:
@@ -253,7 +264,8 @@ class Oracle:
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         world_T_rec = env.receptacle_pose
         checker = self._checker(attached=(mesh, tcp_T_obj))
-        goal = self._goal(tcp_T_obj, checker)
+        # The grasp chose a goal with room to spare; the hand's real hold may use some of it.
+        goal = self._goal(tcp_T_obj, checker, limit_room_rad=LIMIT_ROOM_RAD / 3)
         if goal is None:
             raise PolicyFailure("planning_failed", "no reachable goal orientation")
         # The keypose's joint solution is the one the rest of the way was checked from.
@@ -319,7 +331,7 @@ class Oracle:
     def goal_rotations(self) -> list[np.ndarray]:
         """Final object orientations in the receptacle frame (its symmetric copies)."""
         env = self.env
-        yaws = np.radians(np.arange(0, 360, 45))
+        yaws = np.radians(np.arange(0, 360, 30))
         # The object is symmetric about its own axis: any rotation about it is a goal.
         if env.task_name == "battery_assembly":  # lying along the tray, flat end at the spring
             lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
