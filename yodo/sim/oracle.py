@@ -15,10 +15,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
-from yodo.planning.rrt import PlannerConfig, plan
-from yodo.planning.trajectory import time_parameterize
+from yodo.planning.motion import ArmMotion, MotionFailure, pose
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle
 from yodo.robot.kinematics import ArmModel, IKConfig
@@ -40,23 +39,8 @@ class OracleConfig:
     seed: int = 0
 
 
-class PolicyFailure(Exception):
-    """A trial-ending failure with one of the env's failure reasons."""
-
-    def __init__(self, reason: str, detail: str = ""):
-        super().__init__(f"{reason}: {detail}" if detail else reason)
-        self.reason = reason
-
-
 def _rot(axis: str, angle: float) -> np.ndarray:
     return Rotation.from_euler(axis, angle).as_matrix()
-
-
-def pose(R: np.ndarray, p) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = p
-    return T
 
 
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
@@ -71,21 +55,14 @@ class Oracle:
         self.cfg = cfg or OracleConfig()
         self.spec = GripperSpec()
         self.arm = ArmModel(self.spec)
-        self.stats = dict(plan_s=[], plans=0)
-        self._q_cmd = None
+        self.motion = ArmMotion(self.arm, env.command, 1.0 / env.task.cell.control_hz,
+                                q=env.agent.arm_qpos(), opening=self.spec.half_stroke_m,
+                                seed=self.cfg.seed, planner_budget_s=self.cfg.planner_budget_s)
         self._key_q = None  # the keypose's joints, once a goal is chosen
-        self._opening = self.spec.half_stroke_m
 
-    # --- low-level motion ---------------------------------------------------------------------
     @property
-    def dt(self) -> float:
-        return 1.0 / self.env.task.cell.control_hz
-
-    def _send(self, q, opening=None) -> None:
-        if opening is not None:
-            self._opening = opening
-        self._q_cmd = np.asarray(q, np.float64)
-        self.env.command(self._q_cmd, self._opening)
+    def _q_cmd(self) -> np.ndarray:
+        return self.motion.q
 
     def _checker(self, attached=None) -> CollisionChecker:
         obstacles = []
@@ -99,59 +76,6 @@ class Oracle:
             checker.attach(*attached)
         return checker
 
-    def _ik(self, world_T_tcp, q_seed, *, checker=None, restarts=0):
-        cfg = IKConfig(restarts=restarts, max_iterations=150)
-        if checker is None:
-            return self.arm.ik(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed, config=cfg)
-        return checker.ik_collision_free(world_T_tcp, q_seed=q_seed, seed=self.cfg.seed,
-                                         config=cfg)
-
-    def move_free(self, world_T_tcp, checker: CollisionChecker, q_goal=None) -> None:
-        """RRT* in joint space to an IK solution of the target (or q_goal), then follow it."""
-        if q_goal is None:
-            goal = self._ik(world_T_tcp, self._q_cmd, checker=checker, restarts=30)
-            if not goal.success:
-                raise PolicyFailure("planning_failed", "no collision-free IK for the keypose")
-            q_goal = goal.q
-        result = plan(checker, self._q_cmd, q_goal,
-                      PlannerConfig(time_budget_s=self.cfg.planner_budget_s, seed=self.cfg.seed))
-        self.stats["plans"] += 1
-        self.stats["plan_s"].append(result.plan_s)
-        if not result.success:
-            raise PolicyFailure("planning_failed", result.reason)
-        traj = time_parameterize(result.path, control_period_s=self.dt,
-                                 velocity_limits=self.arm.velocity_limits * 0.5,
-                                 acceleration_limits=self.arm.acceleration_limits * 0.5)
-        for q in traj.q[1:]:
-            self._send(q)
-
-    def move_line(self, world_T_tcp, speed: float) -> None:
-        """Straight-line Cartesian motion of the TCP, each step solved by damped least squares."""
-        start = self.arm.fk(self._q_cmd)
-        dist = np.linalg.norm(world_T_tcp[:3, 3] - start[:3, 3])
-        ang = Rotation.from_matrix(start[:3, :3].T @ world_T_tcp[:3, :3]).magnitude()
-        steps = max(1, int(np.ceil(max(dist / speed, ang / 0.5) / self.dt)))
-        slerp = Slerp([0, 1], Rotation.from_matrix([start[:3, :3], world_T_tcp[:3, :3]]))
-        q = self._q_cmd
-        for k in range(1, steps + 1):
-            s = k / steps
-            target = pose(slerp(s).as_matrix(), (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
-            res = self._ik(target, q)
-            if not res.success:
-                self._finish_in_joint_space(world_T_tcp, q, steps - k + 1)
-                return
-            q = res.q
-            self._send(q)
-
-    def _finish_in_joint_space(self, world_T_tcp, q, steps: int) -> None:
-        """Where the straight line runs into a joint limit, interpolate the joints instead to
-        an IK solution of the end pose, if one lies nearby (no swing through the workspace)."""
-        res = self._ik(world_T_tcp, q, restarts=5)
-        if not res.success or np.abs(res.q - q).max() > 1.0:
-            raise PolicyFailure("planning_failed", "Cartesian step left the workspace")
-        for s in np.linspace(0, 1, steps + 1)[1:]:
-            self._send((1 - s) * q + s * res.q)
-
     def align(self, world_T_obj_goal: np.ndarray, *, tolerance_m: float = 1e-5,
               iterations: int = 6) -> None:
         """Servo the TCP until the object's true pose reaches the goal (before contact).
@@ -161,35 +85,29 @@ class Oracle:
         goal inv(object) FK(q).
         """
         for _ in range(iterations):
-            self.env.hold(0.1, self._opening)
+            self.motion.hold(0.1)
             obj = self.env.object_pose
             if np.linalg.norm(obj[:3, 3] - world_T_obj_goal[:3, 3]) < tolerance_m:
                 return
             tcp = world_T_obj_goal @ np.linalg.inv(obj) @ self.arm.fk(self._q_cmd)
-            res = self._ik(tcp, self._q_cmd)
+            res = self.motion.ik(tcp, self._q_cmd)
             if not res.success:
-                raise PolicyFailure("planning_failed", "alignment step left the workspace")
-            self._send(res.q)
+                raise MotionFailure("planning_failed", "alignment step left the workspace")
+            self.motion.send(res.q)
 
-    def gripper(self, opening: float, seconds: float) -> None:
-        for _ in range(max(1, round(seconds / self.dt))):
-            self._send(self._q_cmd, opening)
-
-    # --- the episode --------------------------------------------------------------------------
     def run(self) -> dict:
         env = self.env
-        t0, sim0 = time.perf_counter(), env.elapsed_steps.item() * self.dt
-        self._q_cmd = env.agent.arm_qpos()
+        t0, sim0 = time.perf_counter(), env.elapsed_steps.item() * self.motion.control_period_s
         detail = ""
         try:
             self._solve()
-            env.hold(env.task.settle_s)
+            self.motion.hold(env.task.settle_s)
             ok, reason = env.verdict()
-        except PolicyFailure as failure:
+        except MotionFailure as failure:
             ok, reason, detail = False, failure.reason, str(failure)
-        sim_s = env.elapsed_steps.item() * self.dt - sim0
+        sim_s = env.elapsed_steps.item() * self.motion.control_period_s - sim0
         return dict(success=bool(ok), failure_reason=reason, failure_detail=detail, sim_s=sim_s,
-                    wall_s=time.perf_counter() - t0, plan_s=list(self.stats["plan_s"]))
+                    wall_s=time.perf_counter() - t0, plan_s=list(self.motion.plan_s))
 
     def _goal(self, tcp_T_obj: np.ndarray, checker: CollisionChecker, *,
               limit_room_rad: float = LIMIT_ROOM_RAD):
@@ -218,7 +136,7 @@ class Oracle:
 
         def path_clear(q, waypoints) -> bool:
             for wp in waypoints[1:]:
-                step = self._ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
+                step = self.motion.ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
                 if not step.success or not roomy(step.q) or table.in_collision(step.q):
                     return False
                 q = step.q
@@ -248,18 +166,18 @@ class Oracle:
             pre[2, 3] += cfg.pregrasp_height_m
             # The grasp itself touches the table's safety margin: only the pregrasp is checked.
             expected = np.linalg.inv(grasp) @ env.object_pose
-            if (self._ik(pre, self._q_cmd, checker=checker, restarts=10).success
-                    and self._ik(grasp, self._q_cmd, restarts=10).success
+            if (self.motion.ik(pre, self._q_cmd, checker=checker, restarts=10).success
+                    and self.motion.ik(grasp, self._q_cmd, restarts=10).success
                     and self._goal(expected, self._checker(attached=(mesh, expected)))):
                 break
         else:
-            raise PolicyFailure("planning_failed", "no grasp with a reachable goal")
-        self.move_free(pre, checker)
-        self.move_line(grasp, cfg.speed_m_s)
-        self.gripper(0.0, cfg.grasp_close_s)
+            raise MotionFailure("planning_failed", "no grasp with a reachable goal")
+        self.motion.move_free(pre, checker)
+        self.motion.move_line(grasp, cfg.speed_m_s)
+        self.motion.gripper(0.0, cfg.grasp_close_s)
         lift = self.arm.fk(self._q_cmd)
         lift[2, 3] += cfg.lift_height_m
-        self.move_line(lift, cfg.speed_m_s)
+        self.motion.move_line(lift, cfg.speed_m_s)
 
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         world_T_rec = env.receptacle_pose
@@ -267,11 +185,11 @@ class Oracle:
         # The grasp chose a goal with room to spare; the hand's real hold may use some of it.
         goal = self._goal(tcp_T_obj, checker, limit_room_rad=LIMIT_ROOM_RAD / 3)
         if goal is None:
-            raise PolicyFailure("planning_failed", "no reachable goal orientation")
+            raise MotionFailure("planning_failed", "no reachable goal orientation")
         # The keypose's joint solution is the one the rest of the way was checked from.
         waypoints, key_tcp, key_q = goal
-        self.move_free(key_tcp, checker, key_q)
-        env.hold(0.3, self._opening)
+        self.motion.move_free(key_tcp, checker, key_q)
+        self.motion.hold(0.3)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         # Servo out the last error where it matters: before a tight fit (gear, platform), and
@@ -279,14 +197,14 @@ class Oracle:
         servo_at = 2 if env.task_name == "battery_assembly" else 1
         for k, wp in enumerate(waypoints[1:], start=1):
             speed = cfg.speed_m_s if k == 1 else cfg.insert_speed_m_s
-            self.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), speed)
+            self.motion.move_line(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), speed)
             if k == servo_at:
                 self.align(world_T_rec @ wp, tolerance_m=1e-4 if servo_at == 2 else 1e-5)
                 tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
-        self.gripper(self.spec.half_stroke_m, cfg.release_s)
+        self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self._q_cmd)
         up[2, 3] += cfg.keypose_distance_m
-        self.move_line(up, cfg.speed_m_s)
+        self.motion.move_line(up, cfg.speed_m_s)
 
     def grasp_poses(self, world_T_obj: np.ndarray) -> list[np.ndarray]:
         """Candidate world_T_tcp grasps: fingers across the object's middle (a gear's rim, a
