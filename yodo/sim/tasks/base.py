@@ -171,7 +171,15 @@ class YodoTaskEnv(BaseEnv):
         return dict(success=torch.tensor([success]), failure_reason=reason)
 
     # Task hooks: each task defines select_receptacle(instance, options) -> (entry, tolerance_mm),
-    # object_start_pose(xy, yaw) -> 4x4 and verdict() -> (success, failure_reason or "").
+    # object_start_pose(xy, yaw) -> 4x4 and state_verdict() -> (success, failure_reason or "")
+    # of the object's pose alone.
+
+    def verdict(self) -> tuple[bool, str]:
+        """(success, failure_reason or "") now: the task's check, and the gripper let go."""
+        ok, reason = self.state_verdict()
+        if ok and self.gripper_touches_object():
+            return False, "not_released"
+        return ok, reason
     def _load_task_extras(self, scene: sapien.Scene) -> None:
         """Extra actors of a task (the spring)."""
 

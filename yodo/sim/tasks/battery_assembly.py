@@ -19,8 +19,8 @@ import numpy as np
 import sapien
 from mani_skill.utils.registration import register_env
 
-from yodo.sim.tasks.base import YodoTaskEnv, pose_matrix, to_sapien_pose, yaw_pose
-from yodo.sim.tasks.battery_standing import SIDE_DOWN
+from yodo.sim.tasks.base import YodoTaskEnv, pose_matrix, to_sapien_pose
+from yodo.sim.tasks.battery_standing import on_its_side
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
 
 MM = 1e-3
@@ -86,8 +86,7 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         return self.receptacles_for(instance, "battery_tray")[0], None
 
     def object_start_pose(self, xy, yaw) -> np.ndarray:
-        r = self.episode.instance["extents_m"][0] / 2
-        return yaw_pose(xy[0], xy[1], r, yaw, SIDE_DOWN)
+        return on_its_side(self.episode.instance, xy, yaw)
 
     @property
     def spring(self) -> dict:
@@ -144,10 +143,7 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         tray_T_plate = np.linalg.inv(self.receptacle_pose) @ pose_matrix(self.spring_plate)
         return spring_state(tray_T_plate, self.spring)
 
-    def verdict(self) -> tuple[bool, str]:
-        ok, reason = battery_assembly_verdict(self.object_in_receptacle_frame(),
-                                              self.episode.instance, self.episode.receptacle,
-                                              self.spring_state())
-        if ok and self.gripper_touches_object():
-            return False, "not_released"
-        return ok, reason
+    def state_verdict(self) -> tuple[bool, str]:
+        return battery_assembly_verdict(self.object_in_receptacle_frame(),
+                                        self.episode.instance, self.episode.receptacle,
+                                        self.spring_state())

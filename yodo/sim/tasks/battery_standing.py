@@ -18,6 +18,12 @@ ON_TOP_TOLERANCE_M = 2e-3
 SIDE_DOWN = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # cell axis along world y
 
 
+def on_its_side(instance: dict, xy, yaw) -> np.ndarray:
+    """A cell lying on the table, its axis horizontal (where both battery tasks start)."""
+    r = instance["extents_m"][0] / 2
+    return yaw_pose(xy[0], xy[1], r, yaw, SIDE_DOWN)
+
+
 def battery_standing_verdict(platform_T_battery: np.ndarray, battery: dict,
                              platform: dict) -> tuple[bool, str]:
     top = platform["params"]["height_mm"] * MM
@@ -44,12 +50,8 @@ class BatteryStandingEnv(YodoTaskEnv):
         return self.receptacles_for(instance, "platform")[0], None
 
     def object_start_pose(self, xy, yaw) -> np.ndarray:
-        r = self.episode.instance["extents_m"][0] / 2
-        return yaw_pose(xy[0], xy[1], r, yaw, SIDE_DOWN)
+        return on_its_side(self.episode.instance, xy, yaw)
 
-    def verdict(self) -> tuple[bool, str]:
-        ok, reason = battery_standing_verdict(self.object_in_receptacle_frame(),
-                                              self.episode.instance, self.episode.receptacle)
-        if ok and self.gripper_touches_object():
-            return False, "not_released"
-        return ok, reason
+    def state_verdict(self) -> tuple[bool, str]:
+        return battery_standing_verdict(self.object_in_receptacle_frame(),
+                                        self.episode.instance, self.episode.receptacle)

@@ -72,9 +72,6 @@ class GearInsertionEnv(YodoTaskEnv):
     def object_start_pose(self, xy, yaw) -> np.ndarray:
         return yaw_pose(xy[0], xy[1], -self.episode.instance["bounds_m"][0][2], yaw)
 
-    def verdict(self) -> tuple[bool, str]:
-        ok, reason = gear_verdict(self.object_in_receptacle_frame(), self.episode.instance,
-                                  self.episode.receptacle)
-        if ok and self.gripper_touches_object():
-            return False, "not_released"
-        return ok, reason
+    def state_verdict(self) -> tuple[bool, str]:
+        return gear_verdict(self.object_in_receptacle_frame(), self.episode.instance,
+                            self.episode.receptacle)
