@@ -154,3 +154,27 @@ def voxel_indices(points: np.ndarray, voxel_m: float) -> np.ndarray:
     lin = (key[:, 0] * dims[1] + key[:, 1]) * dims[2] + key[:, 2]
     _, first = np.unique(lin, return_index=True)
     return np.sort(first)
+
+
+def point_to_plane_information(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(6, 6) Gauss-Newton information J^T J of point-to-plane residuals n_i . (p_i - q_i),
+    rotation (small-angle vector) first, then translation; normals are the matched surface's.
+
+    Open3D's get_information_matrix_from_point_clouds is point-to-point, blind to the sliding
+    directions that make point-to-plane ICP degenerate (along a cylinder's axis, in a plane).
+    """
+    J = np.hstack([np.cross(points, normals), normals])
+    return J.T @ J
+
+
+def weakest_translation(information: np.ndarray) -> tuple[float, np.ndarray]:
+    """(eigenvalue, unit direction) of the least constrained translation, rotation free.
+
+    The Schur complement eliminates the rotation (a pseudo-inverse: a rotation the surface
+    leaves free, like a cylinder's spin, constrains nothing), so a slide that a rotation can
+    absorb counts as unconstrained too.
+    """
+    Hrr, Hrt, Htt = information[:3, :3], information[:3, 3:], information[3:, 3:]
+    S = Htt - Hrt.T @ np.linalg.pinv(Hrr, rcond=1e-6, hermitian=True) @ Hrt
+    w, V = np.linalg.eigh((S + S.T) / 2)
+    return float(max(w[0], 0.0)), V[:, 0]

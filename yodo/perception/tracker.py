@@ -29,16 +29,20 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 import open3d as o3d
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 from yodo.errors import YodoError, require
 from yodo.observation import Frame, Intrinsics
 from yodo.perception.cloud import (PerceptionError, backproject, check_depth, estimate_normals,
-                                   invert, o3d_cloud, project, ransac_kabsch, roi_pixels,
-                                   transform, voxel_indices)
+                                   invert, o3d_cloud, point_to_plane_information, project,
+                                   ransac_kabsch, roi_pixels, transform, voxel_indices,
+                                   weakest_translation)
 from yodo.perception.keyframes import KeyframePool
 
 reg = o3d.pipelines.registration
@@ -80,6 +84,15 @@ class TrackerConfig:
     background_tol_rel: float = 0.005
     min_points: int = 30
     lost_fitness: float = 0.3
+    redetect_radius_px: int = 40
+    redetect_min_score: float = 0.5
+    redetect_angles_deg: tuple[float, ...] = (-12.0, -6.0, 0.0, 6.0, 12.0)
+    # Slide search along a direction the ICP leaves unconstrained (see Fit.weakness).
+    slide_weakness: float = 0.01
+    slide_range_m: float = 0.03
+    slide_step_m: float = 0.002
+    slide_min_gain: float = 0.05  # score gain over staying, per model point
+    free_space_tol_m: float = 0.003
     lost_patience: int = 3  # consecutive poor frames before the track is lost
     seed: int = 0
 
@@ -124,6 +137,45 @@ class TrackResult:
     feature_inliers: int = 0
     reason: str = ""  # why the track is lost or the frame poor, else ""
     mask: np.ndarray | None = field(default=None, repr=False)  # flat pixel indices used
+
+
+@dataclass
+class Fit:
+    """An ICP result and how well it pins the translation down."""
+    cam_T_obj: np.ndarray
+    fitness: float  # fraction of the scene points with a model point within the ICP distance
+    inliers: np.ndarray  # indices of those scene points
+    # Smallest eigenvalue of the per-correspondence point-to-plane information of translation
+    # (rotation eliminated), in [0, 1]: ~0 when the surface lets the object slide, e.g. a
+    # cylinder along its axis with no end face in view; and that slide direction, object frame.
+    weakness: float
+    slide: np.ndarray
+
+
+class Evidence(NamedTuple):
+    """What the depth image says of the local model at one pose, in (thinned) points.
+
+    Scene points the model explains count for it; scene points inside the object's box that it
+    does not explain (a hand, or the object's own part the pose misplaced) count against, and
+    so do model points in free space: in front of the surface the camera sees at their pixel,
+    where the object cannot be. A gated fit (ICP) only ever sees the first two, and only inside
+    its gate; this also sees what a misplaced gate cut off.
+    """
+    explained: int
+    gated: int  # scene points inside the box at this pose
+    in_free_space: int
+    model: int
+
+    @property
+    def score(self) -> int:
+        return 2 * self.explained - self.gated - self.in_free_space
+
+    @property
+    def quality(self) -> float:
+        """In [0, 1]: the explained share of the box's points, less the model's share in free
+        space. Occluders in front of the object lower neither."""
+        return max(self.explained / max(self.gated, 1) - self.in_free_space / max(self.model, 1),
+                   0.0)
 
 
 def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -214,28 +266,53 @@ class Tracker:
         if roi is None:
             return self._lose(frame, "object outside the view")
         cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
-        recovering = inliers < cfg.min_feature_inliers
-        margin = cfg.recovery_margin_m if recovering else cfg.box_margin_m
-        roi = self._roi(K, cam_T_feat, margin)
-        if roi is None:
+        starts = [(cam_T_feat, inliers < cfg.min_feature_inliers)]
+        if inliers < cfg.min_feature_inliers:
+            # An abrupt push outran the flow (its coarse levels lock onto the still background
+            # around a small object): find the object's appearance again, track from there.
+            cam_T_seen = self._redetect(frame.gray, K, cam_T_pred)
+            if cam_T_seen is not None:
+                cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_seen, roi)
+                if inliers >= cfg.min_feature_inliers:
+                    starts = [(cam_T_feat, False)]
+                else:  # the appearance is only roughly placed: fit from it closely and widely
+                    cam_T_feat = cam_T_seen
+                    starts = [(cam_T_seen, False), (cam_T_seen, True)]
+        fits = [self._register(depth, K, mask, T, recovering) for T, recovering in starts]
+        if all(isinstance(f, str) for f in fits):
+            return self._lose(frame, fits[0])
+        fits = [f for f in fits if not isinstance(f, str)]
+        evidence = self._evidence(depth, K, mask, starts[0][0])
+        if evidence is None:
             return self._lose(frame, "object outside the view")
-        pts_cam, pix = self._segment(depth, K, cam_T_feat, roi, margin, mask)
-        if len(pts_cam) < cfg.min_points:
-            return self._lose(frame, f"only {len(pts_cam)} object points in view")
-        cam_T_obj, fitness, fit = self._icp(pts_cam, cam_T_feat, recovering)
-        fit_pix = pix[fit]
-        if recovering:  # the coarse gate let in whatever was near: re-gate at the fit
+        pts_cam, pix, fit_pix, fit = max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
+        if fit.weakness < cfg.slide_weakness:
+            start = self._search_slide(evidence, fit.cam_T_obj, fit.slide)
+            if start is not None:
+                again = self._register(depth, K, mask, start, False)
+                if not isinstance(again, str):
+                    pts_cam, pix, fit_pix, fit = again
+        cam_T_obj = fit.cam_T_obj
+        found = evidence(cam_T_obj)
+        # ICP follows what its gate holds: a finger pressed on a cell's end drags it along the
+        # axis. Keep the feature motion or the prediction where the image says so.
+        for other in (cam_T_feat, cam_T_pred):
+            there = evidence(other)
+            if there.score > found.score + cfg.slide_min_gain * evidence.model_points:
+                cam_T_obj, found = other, there
+        if cam_T_obj is not fit.cam_T_obj:
+            roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
+            if roi is None:
+                return self._lose(frame, "object outside the view")
             pts_cam, pix = self._segment(depth, K, cam_T_obj, roi, cfg.box_margin_m, mask)
-            if len(pts_cam) < cfg.min_points:
-                return self._lose(frame, f"only {len(pts_cam)} object points in view")
             fit_pix = pix
         visible = min(1.0, len(pts_cam) / (0.5 * self._ref_points))
-        confidence = float(np.clip(fitness * visible, 0.0, 1.0))
-        if fitness < cfg.lost_fitness:
+        confidence = float(np.clip(found.quality * visible, 0.0, 1.0))
+        if found.quality < cfg.lost_fitness or len(pts_cam) < cfg.min_points:
             self._poor += 1
             if self._poor >= cfg.lost_patience:
                 return self._lose(frame, f"poor fit for {self._poor} frames "
-                                         f"(inlier fraction {fitness:.2f})")
+                                         f"(evidence {found.quality:.2f})")
             # Keep the last pose, not a bad fit; coast without velocity.
             self._velocity = np.eye(4)
             return self._result(frame, confidence, len(pts_cam), inliers, pix,
@@ -319,8 +396,55 @@ class Tracker:
             return cam_T_pred, 0
         return T, int(inl.sum())
 
+    def _redetect(self, gray, K, cam_T_pred):
+        """The prediction moved to where the previous frame's object patch, turned in the image
+        plane by one of a few angles, matches best (normalised cross-correlation over the
+        object's own pixels): shifted across the line of sight and turned about it; or None."""
+        cfg = self.cfg
+        if self._patch is None:
+            return None
+        patch, patch_mask = self._patch
+        half = patch.shape[0] // 2
+        centre = transform(cam_T_pred, self._prev_points).mean(0)
+        if centre[2] <= 0.05:
+            return None
+        cu, cv = np.rint(project(centre[None], K)[0]).astype(int)
+        reach = half + cfg.redetect_radius_px
+        if cu - reach < 0 or cv - reach < 0 or cu + reach >= K.width or cv + reach >= K.height:
+            return None
+        window = np.asarray(gray, np.uint8)[cv - reach:cv + reach + 1, cu - reach:cu + reach + 1]
+        best = (-np.inf, 0.0, (0, 0))
+        for angle in cfg.redetect_angles_deg:
+            turn = cv2.getRotationMatrix2D((half, half), angle, 1.0)
+            size = patch.shape[::-1]
+            score = cv2.matchTemplate(window, cv2.warpAffine(patch, turn, size),
+                                      cv2.TM_CCOEFF_NORMED,
+                                      mask=cv2.warpAffine(patch_mask, turn, size,
+                                                          flags=cv2.INTER_NEAREST))
+            score[~np.isfinite(score)] = -1.0
+            _, top, _, at = cv2.minMaxLoc(score)
+            if top > best[0]:
+                best = (top, angle, at)
+        top, angle, (bu, bv) = best
+        if top < cfg.redetect_min_score:
+            return None
+        u, v = cu + bu - cfg.redetect_radius_px, cv + bv - cfg.redetect_radius_px
+        seen = np.array([(u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.0]) * centre[2]
+        # Counter-clockwise on screen (y down) is a negative turn about the viewing ray.
+        turn = np.eye(4)
+        turn[:3, :3] = Rotation.from_rotvec(-np.radians(angle) * seen / np.linalg.norm(seen)
+                                            ).as_matrix()
+        turn[:3, 3] = seen - turn[:3, :3] @ centre
+        return turn @ cam_T_pred
+
     def _segment(self, depth, K, cam_T_obj, roi, margin, mask):
         """The object's own points: in the box's projection, off the background, in the box."""
+        pts, pix = self._foreground(depth, K, roi, mask)
+        inside = self._inside(transform(invert(cam_T_obj), pts), margin)
+        return self._thin(pts[inside], pix[inside])
+
+    def _foreground(self, depth, K, roi, mask):
+        """Camera-frame points of the roi's pixels in the caller's mask and off the background."""
         cfg = self.cfg
         pix = roi_pixels(K, *roi)
         if mask is not None:
@@ -334,10 +458,7 @@ class Tracker:
             d = depth.reshape(-1)[pix]
             bg = (ref > 0) & (np.abs(d - ref) < cfg.background_tol_m + cfg.background_tol_rel * ref)
             pix = pix[~bg]
-        pts, pix = backproject(depth, K, pix)
-        local = transform(invert(cam_T_obj), pts)
-        inside = self._inside(local, margin)
-        return self._thin(pts[inside], pix[inside])
+        return backproject(depth, K, pix)
 
     def _inside(self, local: np.ndarray, margin: float) -> np.ndarray:
         inside = np.all((local >= self._lo - margin) & (local <= self._hi + margin), axis=1)
@@ -362,6 +483,78 @@ class Tracker:
         return o3d_cloud(np.concatenate([p for p, _ in parts]),
                          np.concatenate([n for _, n in parts]))
 
+    def _register(self, depth, K, mask, cam_T_init, recovering):
+        """Segment at cam_T_init and fit by ICP: (points, pixels, pixels the fit explained, Fit),
+        or why the object could not be found. Recovering: no feature motion, so a wider gate
+        and a coarser first ICP stage."""
+        cfg = self.cfg
+        margin = cfg.recovery_margin_m if recovering else cfg.box_margin_m
+        roi = self._roi(K, cam_T_init, margin)
+        if roi is None:
+            return "object outside the view"
+        pts_cam, pix = self._segment(depth, K, cam_T_init, roi, margin, mask)
+        if len(pts_cam) < cfg.min_points:
+            return f"only {len(pts_cam)} object points in view"
+        fit = self._icp(pts_cam, cam_T_init, recovering)
+        fit_pix = pix[fit.inliers]
+        if recovering:  # the coarse gate let in whatever was near: re-gate at the fit
+            pts_cam, pix = self._segment(depth, K, fit.cam_T_obj, roi, cfg.box_margin_m, mask)
+            if len(pts_cam) < cfg.min_points:
+                return f"only {len(pts_cam)} object points in view"
+            fit_pix = pix
+        return pts_cam, pix, fit_pix, fit
+
+    def _evidence(self, depth, K, mask, cam_T_ref):
+        """evidence(camera_T_object) -> Evidence: how well the local model placed there explains
+        the depth image around cam_T_ref; None when the object is out of view."""
+        cfg = self.cfg
+        roi = self._roi(K, cam_T_ref, cfg.slide_range_m)
+        if roi is None:
+            return None
+        pts, _ = self._foreground(depth, K, roi, mask)
+        pts = pts[voxel_indices(pts, cfg.voxel_m)]
+        model = np.asarray(self._model(cam_T_ref).points)
+        tree = cKDTree(model)
+
+        def evidence(cam_T_obj: np.ndarray) -> Evidence:
+            local = transform(invert(cam_T_obj), pts)
+            gated = local[self._inside(local, cfg.box_margin_m)]
+            near = tree.query(gated, distance_upper_bound=cfg.slide_step_m)[0] < np.inf
+            return Evidence(int(near.sum()), len(gated),
+                            self._free_space(depth, K, transform(cam_T_obj, model)), len(model))
+
+        evidence.model_points = len(model)
+        return evidence
+
+    def _search_slide(self, evidence, cam_T_obj, slide):
+        """A better start along the fit's unconstrained direction, or None.
+
+        ICP cannot see a slide that the surface leaves free (a cell pushed end-on), and its
+        gate, set at the old pose, cuts off the part of the object that slid out. The evidence
+        score gates anew at each offset along the direction: the object's end is where
+        explained points and free space trade off.
+        """
+        cfg = self.cfg
+        offsets = np.arange(-cfg.slide_range_m, cfg.slide_range_m + 1e-9, cfg.slide_step_m)
+        shifted = np.repeat(cam_T_obj[None], len(offsets), axis=0)
+        shifted[:, :3, 3] += (offsets[:, None] * slide) @ cam_T_obj[:3, :3].T
+        scores = np.array([evidence(T).score for T in shifted])
+        zero = int(np.argmin(np.abs(offsets)))
+        # Among offsets that clearly beat staying, the nearest: a flat score means no evidence.
+        better = np.flatnonzero(scores >= scores[zero] + cfg.slide_min_gain * evidence.model_points)
+        if better.size == 0:
+            return None
+        near = np.abs(offsets - offsets[better[np.argmin(np.abs(offsets[better]))]])
+        return shifted[int(np.argmax(np.where(near <= 2 * cfg.slide_step_m, scores, -np.inf)))]
+
+    def _free_space(self, depth, K, pts_cam):
+        """How many points lie clearly in front of the surface the camera sees at their pixel."""
+        pts_cam = pts_cam[pts_cam[:, 2] > 0.05]
+        uv = np.rint(project(pts_cam, K)).astype(int)
+        ok = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+        seen = depth[uv[ok, 1], uv[ok, 0]]
+        return int(np.count_nonzero(seen > pts_cam[ok, 2] + self.cfg.free_space_tol_m))
+
     def _icp(self, pts_cam, cam_T_init, recovering):
         cfg = self.cfg
         src = o3d_cloud(transform(invert(cam_T_init), pts_cam))
@@ -376,9 +569,13 @@ class Tracker:
                 reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=d / 2))
             res = reg.registration_icp(src, target, d, C, est, criteria)
             C = np.asarray(res.transformation)
-        inliers = np.asarray(res.correspondence_set)[:, 0] if res.fitness > 0 else \
-            np.empty(0, np.int64)
-        return cam_T_init @ invert(C), float(res.fitness), inliers
+        pairs = np.asarray(res.correspondence_set).reshape(-1, 2)
+        weakness, slide = 0.0, np.zeros(3)
+        if len(pairs):
+            info = point_to_plane_information(transform(C, np.asarray(src.points)[pairs[:, 0]]),
+                                              np.asarray(target.normals)[pairs[:, 1]])
+            weakness, slide = weakest_translation(info / len(pairs))
+        return Fit(cam_T_init @ invert(C), float(res.fitness), pairs[:, 0], weakness, slide)
 
     def _remember(self, frame, depth, pts_cam, pix, cam_T_obj, confidence, fit_pix=None):
         """Keep this frame as the previous one; make it a keyframe if its view is new.
@@ -408,8 +605,24 @@ class Tracker:
                 self._prev_points = transform(A, self._prev_points)
                 self._prev_normals = self._prev_normals @ A[:3, :3].T
         self._gray = np.asarray(frame.gray, np.uint8).copy()
+        self._patch = self._object_patch(self._gray, K, cam_T_obj)
         self._corners = self._detect(self._gray, depth, K, pix if fit_pix is None else fit_pix,
                                      obj_T_cam)
+
+    def _object_patch(self, gray, K, cam_T_obj):
+        """(square gray patch centred on the object's centroid, mask of its own pixels) of the
+        previous frame's points, for re-detection; None at the image border."""
+        pts = transform(cam_T_obj, self._prev_points)
+        uv = np.rint(project(pts, K)).astype(int)
+        cu, cv = np.rint(project(pts.mean(0)[None], K)[0]).astype(int)
+        # Room for the object's pixels turned by any angle about the centre.
+        half = int(np.abs(uv - (cu, cv)).max()) * 3 // 2 + 2
+        if cu - half < 0 or cv - half < 0 or cu + half >= K.width or cv + half >= K.height:
+            return None
+        mask = np.zeros((2 * half + 1, 2 * half + 1), np.uint8)
+        mask[uv[:, 1] - cv + half, uv[:, 0] - cu + half] = 255
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))  # thinned
+        return gray[cv - half:cv + half + 1, cu - half:cu + half + 1].copy(), mask
 
     def _detect(self, gray, depth, K, pix, obj_T_cam):
         """Corners on the object's pixels, with their object-frame 3D points."""
