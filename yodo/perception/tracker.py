@@ -41,8 +41,8 @@ from yodo.errors import YodoError, require
 from yodo.observation import Frame, Intrinsics
 from yodo.perception.cloud import (PerceptionError, backproject, check_depth, estimate_normals,
                                    invert, o3d_cloud, point_to_plane_information, project,
-                                   ransac_kabsch, roi_pixels, transform, voxel_indices,
-                                   weakest_translation)
+                                   ransac_kabsch, roi_pixels, rotation_angle_deg, transform,
+                                   voxel_indices, weakest_translation)
 from yodo.perception.keyframes import KeyframePool
 
 reg = o3d.pipelines.registration
@@ -93,6 +93,7 @@ class TrackerConfig:
     slide_step_m: float = 0.002
     slide_min_gain: float = 0.05  # score gain over staying, per model point
     free_space_tol_m: float = 0.003
+    same_pose_m: float = 0.0005  # poses that place the box this alike need no comparing
     lost_patience: int = 3  # consecutive poor frames before the track is lost
     seed: int = 0
 
@@ -282,10 +283,14 @@ class Tracker:
         if all(isinstance(f, str) for f in fits):
             return self._lose(frame, fits[0])
         fits = [f for f in fits if not isinstance(f, str)]
-        evidence = self._evidence(depth, K, mask, starts[0][0])
+        # The evidence looks as far as a slide search or a recovery may move the object.
+        weak = min(f[3].weakness for f in fits) < cfg.slide_weakness
+        evidence = self._evidence(depth, K, mask, starts[0][0],
+                                  cfg.slide_range_m if weak else cfg.recovery_margin_m)
         if evidence is None:
             return self._lose(frame, "object outside the view")
-        pts_cam, pix, fit_pix, fit = max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
+        pts_cam, pix, fit_pix, fit = fits[0] if len(fits) == 1 else \
+            max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
         if fit.weakness < cfg.slide_weakness:
             start = self._search_slide(evidence, fit.cam_T_obj, fit.slide)
             if start is not None:
@@ -297,8 +302,10 @@ class Tracker:
         # ICP follows what its gate holds: a finger pressed on a cell's end drags it along the
         # axis. Keep the feature motion or the prediction where the image says so.
         for other in (cam_T_feat, cam_T_pred):
+            if self._close(other, cam_T_obj):
+                continue
             there = evidence(other)
-            if there.score > found.score + cfg.slide_min_gain * evidence.model_points:
+            if there.score > found.score + cfg.slide_min_gain * found.model:
                 cam_T_obj, found = other, there
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
@@ -504,16 +511,25 @@ class Tracker:
             fit_pix = pix
         return pts_cam, pix, fit_pix, fit
 
-    def _evidence(self, depth, K, mask, cam_T_ref):
+    def _close(self, Ta: np.ndarray, Tb: np.ndarray) -> bool:
+        """Whether the two poses place every point of the object's box within same_pose_m."""
+        D = invert(Ta) @ Tb
+        reach = np.abs(np.stack([self._lo, self._hi])).max(0)
+        return bool(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
+                    * math.radians(rotation_angle_deg(D[:3, :3])) < self.cfg.same_pose_m)
+
+    def _evidence(self, depth, K, mask, cam_T_ref, reach_m):
         """evidence(camera_T_object) -> Evidence: how well the local model placed there explains
-        the depth image around cam_T_ref; None when the object is out of view."""
+        the depth image within reach_m of the object's box at cam_T_ref; None when that is out
+        of view."""
         cfg = self.cfg
-        roi = self._roi(K, cam_T_ref, cfg.slide_range_m)
+        roi = self._roi(K, cam_T_ref, reach_m)
         if roi is None:
             return None
         pts, _ = self._foreground(depth, K, roi, mask)
         pts = pts[voxel_indices(pts, cfg.voxel_m)]
         model = np.asarray(self._model(cam_T_ref).points)
+        model = model[voxel_indices(model, cfg.voxel_m)]  # keyframes overlap the last frame
         tree = cKDTree(model)
 
         def evidence(cam_T_obj: np.ndarray) -> Evidence:
@@ -523,7 +539,6 @@ class Tracker:
             return Evidence(int(near.sum()), len(gated),
                             self._free_space(depth, K, transform(cam_T_obj, model)), len(model))
 
-        evidence.model_points = len(model)
         return evidence
 
     def _search_slide(self, evidence, cam_T_obj, slide):
@@ -538,10 +553,11 @@ class Tracker:
         offsets = np.arange(-cfg.slide_range_m, cfg.slide_range_m + 1e-9, cfg.slide_step_m)
         shifted = np.repeat(cam_T_obj[None], len(offsets), axis=0)
         shifted[:, :3, 3] += (offsets[:, None] * slide) @ cam_T_obj[:3, :3].T
-        scores = np.array([evidence(T).score for T in shifted])
+        found = [evidence(T) for T in shifted]
+        scores = np.array([e.score for e in found])
         zero = int(np.argmin(np.abs(offsets)))
         # Among offsets that clearly beat staying, the nearest: a flat score means no evidence.
-        better = np.flatnonzero(scores >= scores[zero] + cfg.slide_min_gain * evidence.model_points)
+        better = np.flatnonzero(scores >= scores[zero] + cfg.slide_min_gain * found[zero].model)
         if better.size == 0:
             return None
         near = np.abs(offsets - offsets[better[np.argmin(np.abs(offsets[better]))]])
