@@ -103,8 +103,8 @@ def test_bad_start_is_a_clear_error(carry):
                        f.world_T_camera), f.segmentation == oid, gt[0])
     with pytest.raises(PerceptionError):
         tr.start(f, f.segmentation == oid, np.full((4, 4), np.nan))
-    with pytest.raises(ConfigError, match="lost_fitness"):
-        validate(TrackerConfig(lost_fitness=1.5))
+    with pytest.raises(ConfigError, match="lost_confidence"):
+        validate(TrackerConfig(lost_confidence=1.5))
 
 
 def test_keyframes_join_by_view_angle_up_to_the_cap(carry):

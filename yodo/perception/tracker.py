@@ -9,18 +9,30 @@ method, NUNOCS's; in tests and the bench, ground truth) and then, every frame:
    window), lifts both ends to 3D with depth and fits the motion by RANSAC + Kabsch.
    Corners, not ORB/SIFT descriptors: the objects are 20-60 px wide with smooth albedo, where
    descriptor detectors find few repeatable keypoints but sub-pixel corner tracking works;
-3. segments the object itself: depth pixels inside the projection of its box at the feature
+3. when the corners fail, or the image says their motion is worse than the prediction (the
+   evidence below), re-detects the object: the previous frame's object patch, turned by a few
+   angles in the image plane, matched by normalised cross-correlation around the prediction
+   (an abrupt push outruns the flow, whose coarse levels lock onto the still background);
+4. segments the object itself: depth pixels inside the projection of its box at the start
    pose, not matching the reference background depth, inside the object-frame box (+ margin)
    (and inside the caller's mask, if one is given). The box is the category-level bounding box
    (NUNOCS gives it with the 9D pose) or, without one, the initial cloud's, padded;
-4. refines by point-to-plane ICP (Open3D, Tukey-robust, coarse to fine) of the segmented cloud
+5. refines by point-to-plane ICP (Open3D, Tukey-robust, coarse to fine) of the segmented cloud
    against a model-free local model: the previous frame's cloud and the clouds of the nearest
    keyframes, all in the object frame;
-5. adds a keyframe when the view is >= 10 deg from every keyframe (pool of 15, `keyframes.py`),
+6. checks the fit against the whole depth image around it (`Evidence`: scene points the model
+   explains, scene points in the box it does not, model points in free space). Where the ICP's
+   point-to-plane information leaves a translation unconstrained (a cell seen side-on slides
+   along its axis unseen), it searches along that direction with the evidence, which sees the
+   part of the object a misplaced gate cut off; and it keeps the feature motion or the
+   prediction instead of the fit where the evidence clearly prefers them (a finger pressed on
+   a cell's end drags the ICP);
+7. adds a keyframe when the view is >= 10 deg from every keyframe (pool of 15, `keyframes.py`),
    whose pose-graph optimisation corrects the current pose.
 
-It reports a confidence (ICP inlier fraction x visible-points ratio) and flags the track lost,
-without raising, when the object leaves the view, no points are found, or the fit stays poor.
+It reports a confidence (the evidence's quality x the visible-points ratio) and flags the track
+lost, without raising, when the object leaves the view, no points are found, or the confidence
+stays low (the object hidden or the fit unsupported) for lost_patience frames.
 Lost is sticky: `start()` again to re-initialise. Frame.segmentation is never read.
 """
 
@@ -83,7 +95,7 @@ class TrackerConfig:
     background_tol_m: float = 0.003
     background_tol_rel: float = 0.005
     min_points: int = 30
-    lost_fitness: float = 0.3
+    lost_confidence: float = 0.3  # a frame below it is poor; lost_patience of them, lost
     redetect_radius_px: int = 40
     redetect_min_score: float = 0.5
     redetect_angles_deg: tuple[float, ...] = (-12.0, -6.0, 0.0, 6.0, 12.0)
@@ -92,6 +104,7 @@ class TrackerConfig:
     slide_range_m: float = 0.03
     slide_step_m: float = 0.002
     slide_min_gain: float = 0.05  # score gain over staying, per model point
+    slide_below_quality: float = 0.9  # search only when the fit's evidence is below this
     free_space_tol_m: float = 0.003
     same_pose_m: float = 0.0005  # poses that place the box this alike need no comparing
     lost_patience: int = 3  # consecutive poor frames before the track is lost
@@ -119,7 +132,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     require(cfg.gate in ("box", "cylinder"), k("gate"), f"must be 'box' or 'cylinder', got "
                                                          f"{cfg.gate!r}")
     require(cfg.roi_margin_px >= 0, k("roi_margin_px"), "must be >= 0")
-    for name in ("corner_quality", "keyframe_min_confidence", "lost_fitness"):
+    for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
 
@@ -266,47 +279,56 @@ class Tracker:
         roi = self._roi(K, cam_T_pred, cfg.recovery_margin_m)
         if roi is None:
             return self._lose(frame, "object outside the view")
+        # The evidence looks as far as a recovering fit may move the object; a re-detection or
+        # a slide search, which may move it further, ask for a wider look.
+        evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.recovery_margin_m)
+        if evidence is None:
+            return self._lose(frame, "object outside the view")
         cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
-        starts = [(cam_T_feat, inliers < cfg.min_feature_inliers)]
-        if inliers < cfg.min_feature_inliers:
+        starts = [(cam_T_feat, False)]
+        if inliers < cfg.min_feature_inliers or self._beats(evidence, cam_T_pred, cam_T_feat):
             # An abrupt push outran the flow (its coarse levels lock onto the still background
-            # around a small object): find the object's appearance again, track from there.
+            # around a small object), or a few corners agreed on a wrong motion: find the
+            # object's appearance again and track from there.
+            starts = [(cam_T_pred, True)]
             cam_T_seen = self._redetect(frame.gray, K, cam_T_pred)
             if cam_T_seen is not None:
+                evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m) or evidence
                 cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_seen, roi)
-                if inliers >= cfg.min_feature_inliers:
+                if inliers >= cfg.min_feature_inliers and \
+                        not self._beats(evidence, cam_T_seen, cam_T_feat):
                     starts = [(cam_T_feat, False)]
                 else:  # the appearance is only roughly placed: fit from it closely and widely
+                    inliers = 0
                     cam_T_feat = cam_T_seen
                     starts = [(cam_T_seen, False), (cam_T_seen, True)]
+            else:
+                inliers, cam_T_feat = 0, cam_T_pred
         fits = [self._register(depth, K, mask, T, recovering) for T, recovering in starts]
         if all(isinstance(f, str) for f in fits):
             return self._lose(frame, fits[0])
         fits = [f for f in fits if not isinstance(f, str)]
-        # The evidence looks as far as a slide search or a recovery may move the object.
-        weak = min(f[3].weakness for f in fits) < cfg.slide_weakness
-        evidence = self._evidence(depth, K, mask, starts[0][0],
-                                  cfg.slide_range_m if weak else cfg.recovery_margin_m)
-        if evidence is None:
-            return self._lose(frame, "object outside the view")
         pts_cam, pix, fit_pix, fit = fits[0] if len(fits) == 1 else \
             max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
-        if fit.weakness < cfg.slide_weakness:
+        # A slide the surface leaves free shows as the model overhanging free space, or the box
+        # missing object points it cut off; a fit the image backs needs no search.
+        if fit.weakness < cfg.slide_weakness and \
+                evidence(fit.cam_T_obj).quality < cfg.slide_below_quality:
+            if evidence.reach_m < cfg.slide_range_m:
+                evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m) or evidence
             start = self._search_slide(evidence, fit.cam_T_obj, fit.slide)
             if start is not None:
                 again = self._register(depth, K, mask, start, False)
-                if not isinstance(again, str):
+                if not isinstance(again, str) and \
+                        evidence(again[3].cam_T_obj).score > evidence(fit.cam_T_obj).score:
                     pts_cam, pix, fit_pix, fit = again
         cam_T_obj = fit.cam_T_obj
         found = evidence(cam_T_obj)
         # ICP follows what its gate holds: a finger pressed on a cell's end drags it along the
         # axis. Keep the feature motion or the prediction where the image says so.
         for other in (cam_T_feat, cam_T_pred):
-            if self._close(other, cam_T_obj):
-                continue
-            there = evidence(other)
-            if there.score > found.score + cfg.slide_min_gain * found.model:
-                cam_T_obj, found = other, there
+            if self._beats(evidence, other, cam_T_obj):
+                cam_T_obj, found = other, evidence(other)
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
             if roi is None:
@@ -315,11 +337,11 @@ class Tracker:
             fit_pix = pix
         visible = min(1.0, len(pts_cam) / (0.5 * self._ref_points))
         confidence = float(np.clip(found.quality * visible, 0.0, 1.0))
-        if found.quality < cfg.lost_fitness or len(pts_cam) < cfg.min_points:
+        if confidence < cfg.lost_confidence or len(pts_cam) < cfg.min_points:
             self._poor += 1
             if self._poor >= cfg.lost_patience:
                 return self._lose(frame, f"poor fit for {self._poor} frames "
-                                         f"(evidence {found.quality:.2f})")
+                                         f"(confidence {confidence:.2f})")
             # Keep the last pose, not a bad fit; coast without velocity.
             self._velocity = np.eye(4)
             return self._result(frame, confidence, len(pts_cam), inliers, pix,
@@ -518,6 +540,13 @@ class Tracker:
         return bool(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
                     * math.radians(rotation_angle_deg(D[:3, :3])) < self.cfg.same_pose_m)
 
+    def _beats(self, evidence, cam_T_a: np.ndarray, cam_T_b: np.ndarray) -> bool:
+        """Whether the image clearly prefers pose a to pose b (by slide_min_gain per point)."""
+        if self._close(cam_T_a, cam_T_b):
+            return False
+        a, b = evidence(cam_T_a), evidence(cam_T_b)
+        return a.score > b.score + self.cfg.slide_min_gain * a.model
+
     def _evidence(self, depth, K, mask, cam_T_ref, reach_m):
         """evidence(camera_T_object) -> Evidence: how well the local model placed there explains
         the depth image within reach_m of the object's box at cam_T_ref; None when that is out
@@ -528,11 +557,22 @@ class Tracker:
             return None
         pts, _ = self._foreground(depth, K, roi, mask)
         pts = pts[voxel_indices(pts, cfg.voxel_m)]
+        pts = pts[self._inside(transform(invert(cam_T_ref), pts), reach_m)]
         model = np.asarray(self._model(cam_T_ref).points)
         model = model[voxel_indices(model, cfg.voxel_m)]  # keyframes overlap the last frame
         tree = cKDTree(model)
 
+        seen: dict[bytes, Evidence] = {}  # a pose is often asked about more than once
+
         def evidence(cam_T_obj: np.ndarray) -> Evidence:
+            key = cam_T_obj.tobytes()
+            if key not in seen:
+                seen[key] = judge(cam_T_obj)
+            return seen[key]
+
+        evidence.reach_m = reach_m
+
+        def judge(cam_T_obj: np.ndarray) -> Evidence:
             local = transform(invert(cam_T_obj), pts)
             gated = local[self._inside(local, cfg.box_margin_m)]
             near = tree.query(gated, distance_upper_bound=cfg.slide_step_m)[0] < np.inf
