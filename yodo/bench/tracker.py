@@ -35,6 +35,7 @@ import json
 import math
 import tempfile
 import time
+import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -288,7 +289,8 @@ def track_sequence(frames, gt, background, object_id, bounds, cfg=None):
 
 def _clutter(specs: list[ObjectSpec], spec: ObjectSpec) -> trimesh.Trimesh:
     other = [s for s in specs if s.category != spec.category]
-    return other[hash(spec.name) % len(other)].mesh if other else spec.mesh
+    # crc32, not hash(): str hashes are salted per process, which made the scenes differ per run.
+    return other[zlib.crc32(spec.name.encode()) % len(other)].mesh if other else spec.mesh
 
 
 def run(args: list[str]) -> dict:
