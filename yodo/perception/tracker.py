@@ -104,7 +104,11 @@ class TrackerConfig:
     slide_range_m: float = 0.03
     slide_step_m: float = 0.002
     slide_min_gain: float = 0.05  # score gain over staying, per model point
-    slide_below_quality: float = 0.9  # search only when the fit's evidence is below this
+    # A fit whose evidence quality reaches this needs no second opinion (no slide search, no
+    # falling back to the corners' motion or the prediction).
+    trusted_quality: float = 0.9
+    # Corners agreeing in this number are trusted without asking the evidence.
+    trusted_corners: int = 16
     free_space_tol_m: float = 0.003
     same_pose_m: float = 0.0005  # poses that place the box this alike need no comparing
     lost_patience: int = 3  # consecutive poor frames before the track is lost
@@ -114,16 +118,18 @@ class TrackerConfig:
 def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     k = lambda name: f"{prefix}.{name}" if prefix else name  # noqa: E731
     for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
-                 "ransac_threshold_m", "keyframe_angle_deg"):
+                 "ransac_threshold_m", "keyframe_angle_deg", "slide_weakness", "slide_range_m",
+                 "slide_step_m", "free_space_tol_m", "same_pose_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
-                 "background_tol_rel"):
+                 "background_tol_rel", "slide_min_gain"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v >= 0, k(name), f"must be >= 0, got {v!r}")
     require(len(cfg.icp_distances_m) > 0 and all(d > 0 for d in cfg.icp_distances_m),
             k("icp_distances_m"), "needs at least one positive distance")
     for name in ("max_points", "icp_iterations", "max_corners", "lk_window_px", "lk_levels",
+                 "trusted_corners", "redetect_radius_px",
                  "ransac_iterations", "min_feature_inliers", "keyframe_capacity",
                  "model_keyframes", "min_points", "lost_patience", "corner_min_distance_px"):
         v = getattr(cfg, name)
@@ -132,7 +138,9 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     require(cfg.gate in ("box", "cylinder"), k("gate"), f"must be 'box' or 'cylinder', got "
                                                          f"{cfg.gate!r}")
     require(cfg.roi_margin_px >= 0, k("roi_margin_px"), "must be >= 0")
-    for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence"):
+    require(len(cfg.redetect_angles_deg) > 0, k("redetect_angles_deg"), "needs at least one angle")
+    for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence", "trusted_quality",
+                 "redetect_min_score"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
 
@@ -286,7 +294,8 @@ class Tracker:
             return self._lose(frame, "object outside the view")
         cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
         starts = [(cam_T_feat, False)]
-        if inliers < cfg.min_feature_inliers or self._beats(evidence, cam_T_pred, cam_T_feat):
+        if inliers < cfg.min_feature_inliers or (inliers < cfg.trusted_corners and
+                                                 self._beats(evidence, cam_T_pred, cam_T_feat)):
             # An abrupt push outran the flow (its coarse levels lock onto the still background
             # around a small object), or a few corners agreed on a wrong motion: find the
             # object's appearance again and track from there.
@@ -311,9 +320,9 @@ class Tracker:
         pts_cam, pix, fit_pix, fit = fits[0] if len(fits) == 1 else \
             max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
         # A slide the surface leaves free shows as the model overhanging free space, or the box
-        # missing object points it cut off; a fit the image backs needs no search.
+        # missing object points it cut off.
         if fit.weakness < cfg.slide_weakness and \
-                evidence(fit.cam_T_obj).quality < cfg.slide_below_quality:
+                evidence(fit.cam_T_obj).quality < cfg.trusted_quality:
             if evidence.reach_m < cfg.slide_range_m:
                 evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m) or evidence
             start = self._search_slide(evidence, fit.cam_T_obj, fit.slide)
@@ -327,7 +336,7 @@ class Tracker:
         # ICP follows what its gate holds: a finger pressed on a cell's end drags it along the
         # axis. Keep the feature motion or the prediction where the image says so.
         for other in (cam_T_feat, cam_T_pred):
-            if self._beats(evidence, other, cam_T_obj):
+            if found.quality < cfg.trusted_quality and self._beats(evidence, other, cam_T_obj):
                 cam_T_obj, found = other, evidence(other)
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
