@@ -26,7 +26,8 @@ category-level box in the method); after that it reads only gray, depth and cali
 
 Args (key=value): sequences=N (default 24), frames=M (default 200; the motions are scaled to
 the sequence length), seed=S, assets=DIR (a folder holding gear/ and battery/ asset builds; by
-default both are built into a temporary folder, ~10 s).
+default both are built into a temporary folder, ~10 s), and any TrackerConfig field (for
+ablations: slide_weakness=1e-9 turns the slide search off, redetect_min_score=0.999 re-detection).
 """
 
 from __future__ import annotations
@@ -59,9 +60,16 @@ class BenchOptions:
     assets: str = ""
 
 
-def _parse(args: list[str]) -> BenchOptions:
-    opts, _ = parse(args, asdict(BenchOptions()), {"sequences": 1, "frames": 10})
-    return BenchOptions(**opts)
+def _parse(args: list[str]):
+    """(BenchOptions, TrackerConfig): bench keys, and any TrackerConfig field, validated."""
+    from yodo.perception.tracker import TrackerConfig, validate
+
+    bench = asdict(BenchOptions())
+    tunable = {k: v for k, v in asdict(TrackerConfig()).items() if k not in bench}  # seed: bench's
+    opts, tracker = parse(args, bench, {"sequences": 1, "frames": 10}, tunable)
+    cfg = TrackerConfig(**tracker)
+    validate(cfg, prefix="")
+    return BenchOptions(**opts), cfg
 
 
 # -- poses and motions ---------------------------------------------------------------------------
@@ -298,7 +306,7 @@ def run(args: list[str]) -> dict:
 
     from yodo.bench.camera import _one_core
 
-    opts = _parse(list(args))
+    opts, tracker_cfg = _parse(list(args))
     with tempfile.TemporaryDirectory() as tmp:
         if opts.assets:
             assets = Path(opts.assets)
@@ -323,7 +331,7 @@ def run(args: list[str]) -> dict:
             seed = opts.seed * 1000 + n
             frames, gt, bg, oid = make_sequence(spec, motion, opts.frames, seed,
                                                 clutter=_clutter(specs, spec))
-            err, dt, lost, _ = track_sequence(frames, gt, bg, oid, spec.bounds)
+            err, dt, lost, _ = track_sequence(frames, gt, bg, oid, spec.bounds, tracker_cfg)
             all_err.append(err)
             all_t.append(dt)
             rows.append({"object": spec.name, "motion": motion, "seed": seed,
