@@ -110,6 +110,7 @@ class TrackerConfig:
     # Corners agreeing in this number are trusted without asking the evidence.
     trusted_corners: int = 16
     free_space_tol_m: float = 0.003
+    explained_m: float = 0.002  # a scene point this near the model is explained by it
     same_pose_m: float = 0.0005  # poses that place the box this alike need no comparing
     lost_patience: int = 3  # consecutive poor frames before the track is lost
     seed: int = 0
@@ -119,7 +120,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     k = lambda name: f"{prefix}.{name}" if prefix else name  # noqa: E731
     for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
                  "ransac_threshold_m", "keyframe_angle_deg", "slide_weakness", "slide_range_m",
-                 "slide_step_m", "free_space_tol_m", "same_pose_m"):
+                 "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
@@ -198,6 +199,43 @@ class Evidence(NamedTuple):
         space. Occluders in front of the object lower neither."""
         return max(self.explained / max(self.gated, 1) - self.in_free_space / max(self.model, 1),
                    0.0)
+
+
+class ImageEvidence:
+    """Evidence of one frame's depth image for any pose of the local model near where it was
+    gathered: call it with camera_T_object. in_box(object-frame points) -> mask is the
+    object's gate."""
+
+    def __init__(self, depth, K: Intrinsics, scene_points, model_points, in_box, *,
+                 reach_m: float, explained_m: float, free_space_tol_m: float):
+        self._depth, self._K, self._in_box = depth, K, in_box
+        self._scene, self._model = scene_points, model_points
+        self._tree = cKDTree(model_points)
+        self.reach_m, self._explained_m, self._free_tol_m = reach_m, explained_m, free_space_tol_m
+        self._seen: dict[bytes, Evidence] = {}  # a pose is often asked about more than once
+
+    def __call__(self, cam_T_obj: np.ndarray) -> Evidence:
+        key = cam_T_obj.tobytes()
+        if key not in self._seen:
+            self._seen[key] = self._judge(cam_T_obj)
+        return self._seen[key]
+
+    def _judge(self, cam_T_obj: np.ndarray) -> Evidence:
+        local = transform(invert(cam_T_obj), self._scene)
+        gated = local[self._in_box(local)]
+        near = self._tree.query(gated, distance_upper_bound=self._explained_m)[0] < np.inf
+        behind = free_space_count(self._depth, self._K, transform(cam_T_obj, self._model),
+                                  self._free_tol_m)
+        return Evidence(int(near.sum()), len(gated), behind, len(self._model))
+
+
+def free_space_count(depth, K: Intrinsics, pts_cam: np.ndarray, tol_m: float) -> int:
+    """How many points lie more than tol_m in front of the surface seen at their pixel."""
+    pts_cam = pts_cam[pts_cam[:, 2] > 0.05]
+    uv = np.rint(project(pts_cam, K)).astype(int)
+    ok = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+    seen = depth[uv[ok, 1], uv[ok, 0]]
+    return int(np.count_nonzero(seen > pts_cam[ok, 2] + tol_m))
 
 
 def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -302,7 +340,8 @@ class Tracker:
             starts = [(cam_T_pred, True)]
             cam_T_seen = self._redetect(frame.gray, K, cam_T_pred)
             if cam_T_seen is not None:
-                evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m) or evidence
+                wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
+                evidence = wide or evidence
                 cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_seen, roi)
                 if inliers >= cfg.min_feature_inliers and \
                         not self._beats(evidence, cam_T_seen, cam_T_feat):
@@ -324,7 +363,8 @@ class Tracker:
         if fit.weakness < cfg.slide_weakness and \
                 evidence(fit.cam_T_obj).quality < cfg.trusted_quality:
             if evidence.reach_m < cfg.slide_range_m:
-                evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m) or evidence
+                wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
+                evidence = wide or evidence
             start = self._search_slide(evidence, fit.cam_T_obj, fit.slide)
             if start is not None:
                 again = self._register(depth, K, mask, start, False)
@@ -557,9 +597,8 @@ class Tracker:
         return a.score > b.score + self.cfg.slide_min_gain * a.model
 
     def _evidence(self, depth, K, mask, cam_T_ref, reach_m):
-        """evidence(camera_T_object) -> Evidence: how well the local model placed there explains
-        the depth image within reach_m of the object's box at cam_T_ref; None when that is out
-        of view."""
+        """What the depth image within reach_m of the object's box at cam_T_ref says of poses
+        (an ImageEvidence), or None when that is out of view."""
         cfg = self.cfg
         roi = self._roi(K, cam_T_ref, reach_m)
         if roi is None:
@@ -569,26 +608,9 @@ class Tracker:
         pts = pts[self._inside(transform(invert(cam_T_ref), pts), reach_m)]
         model = np.asarray(self._model(cam_T_ref).points)
         model = model[voxel_indices(model, cfg.voxel_m)]  # keyframes overlap the last frame
-        tree = cKDTree(model)
-
-        seen: dict[bytes, Evidence] = {}  # a pose is often asked about more than once
-
-        def evidence(cam_T_obj: np.ndarray) -> Evidence:
-            key = cam_T_obj.tobytes()
-            if key not in seen:
-                seen[key] = judge(cam_T_obj)
-            return seen[key]
-
-        evidence.reach_m = reach_m
-
-        def judge(cam_T_obj: np.ndarray) -> Evidence:
-            local = transform(invert(cam_T_obj), pts)
-            gated = local[self._inside(local, cfg.box_margin_m)]
-            near = tree.query(gated, distance_upper_bound=cfg.slide_step_m)[0] < np.inf
-            return Evidence(int(near.sum()), len(gated),
-                            self._free_space(depth, K, transform(cam_T_obj, model)), len(model))
-
-        return evidence
+        return ImageEvidence(depth, K, pts, model, lambda p: self._inside(p, cfg.box_margin_m),
+                             reach_m=reach_m, explained_m=cfg.explained_m,
+                             free_space_tol_m=cfg.free_space_tol_m)
 
     def _search_slide(self, evidence, cam_T_obj, slide):
         """A better start along the fit's unconstrained direction, or None.
@@ -611,14 +633,6 @@ class Tracker:
             return None
         near = np.abs(offsets - offsets[better[np.argmin(np.abs(offsets[better]))]])
         return shifted[int(np.argmax(np.where(near <= 2 * cfg.slide_step_m, scores, -np.inf)))]
-
-    def _free_space(self, depth, K, pts_cam):
-        """How many points lie clearly in front of the surface the camera sees at their pixel."""
-        pts_cam = pts_cam[pts_cam[:, 2] > 0.05]
-        uv = np.rint(project(pts_cam, K)).astype(int)
-        ok = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
-        seen = depth[uv[ok, 1], uv[ok, 0]]
-        return int(np.count_nonzero(seen > pts_cam[ok, 2] + self.cfg.free_space_tol_m))
 
     def _icp(self, pts_cam, cam_T_init, recovering):
         cfg = self.cfg
