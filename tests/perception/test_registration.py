@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-from yodo.perception.cloud import (estimate_normals, invert, kabsch, o3d_cloud, ransac_kabsch,
-                                   rotation_angle_deg, transform)
+from yodo.perception.cloud import (estimate_normals, invert, kabsch, o3d_cloud,
+                                   point_to_plane_information, ransac_kabsch, rotation_angle_deg,
+                                   transform, weakest_translation)
 from yodo.bench.tracker import pose, rot
 
 
@@ -71,3 +72,21 @@ def test_features_then_icp_recover_a_known_motion():
     assert te_f < 2e-4 and te_f <= te_c
     assert rotation_angle_deg(fine[:3, :3].T @ T[:3, :3]) < 0.1
     assert np.allclose(invert(fine) @ fine, np.eye(4), atol=1e-12)
+
+
+def test_point_to_plane_information_finds_a_cylinders_free_slide():
+    """Side points of a cylinder leave the slide along its axis free; an end face pins it."""
+    rng = np.random.default_rng(3)
+    theta, z = rng.uniform(-1.2, 1.2, 400), rng.uniform(0.0, 0.045, 400)  # the visible side
+    axis = np.array([0.6, 0.8, 0.0])
+    R = np.column_stack([np.cross(axis, (0, 0, 1)), (0, 0, 1), axis])  # cylinder z -> axis
+    side = np.column_stack([np.cos(theta), np.sin(theta), np.zeros_like(theta)])
+    pts, normals = (0.005 * side + np.outer(z, (0, 0, 1))) @ R.T, side @ R.T
+    weakness, slide = weakest_translation(point_to_plane_information(pts, normals) / len(pts))
+    assert weakness < 1e-6 and abs(slide @ axis) > 0.999
+    disc = rng.uniform(-0.004, 0.004, (60, 2))
+    cap = np.column_stack([disc, np.full(60, 0.045)]) @ R.T
+    both = point_to_plane_information(np.vstack([pts, cap]),
+                                      np.vstack([normals, np.tile(axis, (60, 1))]))
+    weakness, _ = weakest_translation(both / 460)
+    assert weakness > 0.05

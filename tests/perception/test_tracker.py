@@ -135,3 +135,13 @@ def test_threaded_tracker_matches_synchronous(carry):
         assert threaded.processed == 11
     err = pose_errors(threaded.latest().pose, gt[11])
     assert err[0] < 3.0
+
+
+def test_bench_takes_tracker_settings():
+    from yodo.bench.tracker import _parse
+
+    opts, cfg = _parse(["sequences=2", "slide_range_m=0.02", "redetect_angles_deg=(-5,0,5)"])
+    assert opts.sequences == 2 and cfg.slide_range_m == 0.02
+    assert cfg.redetect_angles_deg == (-5.0, 0.0, 5.0)
+    with pytest.raises(ConfigError, match="lost_confidence"):
+        _parse(["lost_confidence=2"])

@@ -20,7 +20,8 @@ axis, at the bottom face: a point every z-rotation symmetry fixes), and rotation
 rotations about the object's z axis (the angle between the true and estimated z axes); the
 rotation error without symmetry is reported too. A sequence counts as lost if any frame reports
 lost. Only the tracker's step() is timed, on one core (process pinned, cv2 and Open3D on one
-thread); rendering is not. The tracker is started from the ground-truth pose (NUNOCS's in the
+thread), in wall time (hz) and in CPU time (cpu_hz: the same less what other processes on the
+core took); rendering is not. The tracker is started from the ground-truth pose (NUNOCS's in the
 method), the ground-truth mask of frame 0 and the object's box from the manifest (NUNOCS's
 category-level box in the method); after that it reads only gray, depth and calibration.
 
@@ -278,7 +279,8 @@ def pose_errors(T_est: np.ndarray, T_gt: np.ndarray) -> tuple[float, float, floa
 
 
 def track_sequence(frames, gt, background, object_id, bounds, cfg=None):
-    """Run the tracker over a rendered sequence; per-frame errors, step seconds, lost flags."""
+    """Run the tracker over a rendered sequence: per-frame errors, step seconds (wall, CPU),
+    lost flags and results."""
     from yodo.perception.tracker import Tracker
 
     tracker = Tracker(cfg, background_depth=background)
@@ -286,9 +288,9 @@ def track_sequence(frames, gt, background, object_id, bounds, cfg=None):
     tracker.start(frames[0], mask0, gt[0], bounds=(bounds[0], bounds[1]))
     errs, times, lost, results = [], [], [], []
     for f, T in zip(frames[1:], gt[1:]):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = tracker.step(f)
-        times.append(time.perf_counter() - t0)
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
         errs.append(pose_errors(res.pose, T))
         lost.append(res.lost)
         results.append(res)
@@ -352,9 +354,13 @@ def run(args: list[str]) -> dict:
         "rot_err_deg_p95": round(float(np.percentile(err[:, 1], 95)), 3),
         "rot_err_full_deg_mean": round(float(err[:, 2].mean()), 3),
         "lost_tracks": int(sum(r["lost"] for r in rows)),
-        "hz": round(float(1.0 / dt.mean()), 1),
-        "ms_per_frame": round(1e3 * float(dt.mean()), 3),
-        "ms_per_frame_p95": round(1e3 * float(np.percentile(dt, 95)), 3),
+        "hz": round(float(1.0 / dt[:, 0].mean()), 1),
+        "ms_per_frame": round(1e3 * float(dt[:, 0].mean()), 3),
+        "ms_per_frame_p95": round(1e3 * float(np.percentile(dt[:, 0], 95)), 3),
+        # CPU time on the pinned core: what the tracker costs, without the time other processes
+        # sharing that core took from it (wall time counts both).
+        "cpu_hz": round(float(1.0 / dt[:, 1].mean()), 1),
+        "cpu_ms_per_frame": round(1e3 * float(dt[:, 1].mean()), 3),
         "cores": 1,
         "per_sequence": rows,
     }

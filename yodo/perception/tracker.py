@@ -330,28 +330,8 @@ class Tracker:
         evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.recovery_margin_m)
         if evidence is None:
             return self._lose(frame, "object outside the view")
-        cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
-        starts = [(cam_T_feat, False)]
-        if inliers < cfg.min_feature_inliers or (inliers < cfg.trusted_corners and
-                                                 self._beats(evidence, cam_T_pred, cam_T_feat)):
-            # An abrupt push outran the flow (its coarse levels lock onto the still background
-            # around a small object), or a few corners agreed on a wrong motion: find the
-            # object's appearance again and track from there.
-            starts = [(cam_T_pred, True)]
-            cam_T_seen = self._redetect(frame.gray, K, cam_T_pred)
-            if cam_T_seen is not None:
-                wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
-                evidence = wide or evidence
-                cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_seen, roi)
-                if inliers >= cfg.min_feature_inliers and \
-                        not self._beats(evidence, cam_T_seen, cam_T_feat):
-                    starts = [(cam_T_feat, False)]
-                else:  # the appearance is only roughly placed: fit from it closely and widely
-                    inliers = 0
-                    cam_T_feat = cam_T_seen
-                    starts = [(cam_T_seen, False), (cam_T_seen, True)]
-            else:
-                inliers, cam_T_feat = 0, cam_T_pred
+        starts, cam_T_feat, inliers, evidence = self._starts(frame, depth, mask, cam_T_pred, roi,
+                                                             evidence)
         fits = [self._register(depth, K, mask, T, recovering) for T, recovering in starts]
         if all(isinstance(f, str) for f in fits):
             return self._lose(frame, fits[0])
@@ -473,6 +453,36 @@ class Tracker:
         if T is None:
             return cam_T_pred, 0
         return T, int(inl.sum())
+
+    def _starts(self, frame, depth, mask, cam_T_pred, roi, evidence):
+        """Where to fit from: ([(camera_T_object, recovering)], the corners' pose or else the
+        re-detected one or the prediction, corner inliers, the evidence (widened where a
+        re-detection may have moved the object further))."""
+        cfg = self.cfg
+        K = frame.intrinsics
+        cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
+        starts = [(cam_T_feat, False)]
+        if inliers < cfg.min_feature_inliers or (inliers < cfg.trusted_corners and
+                                                 self._beats(evidence, cam_T_pred, cam_T_feat)):
+            # An abrupt push outran the flow (its coarse levels lock onto the still background
+            # around a small object), or a few corners agreed on a wrong motion: find the
+            # object's appearance again and track from there.
+            starts = [(cam_T_pred, True)]
+            cam_T_seen = self._redetect(frame.gray, K, cam_T_pred)
+            if cam_T_seen is not None:
+                wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
+                evidence = wide or evidence
+                cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_seen, roi)
+                if inliers >= cfg.min_feature_inliers and \
+                        not self._beats(evidence, cam_T_seen, cam_T_feat):
+                    starts = [(cam_T_feat, False)]
+                else:  # the appearance is only roughly placed: fit from it closely and widely
+                    inliers = 0
+                    cam_T_feat = cam_T_seen
+                    starts = [(cam_T_seen, False), (cam_T_seen, True)]
+            else:
+                inliers, cam_T_feat = 0, cam_T_pred
+        return starts, cam_T_feat, inliers, evidence
 
     def _redetect(self, gray, K, cam_T_pred):
         """The prediction moved to where the previous frame's object patch, turned in the image
