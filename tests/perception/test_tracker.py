@@ -103,8 +103,8 @@ def test_bad_start_is_a_clear_error(carry):
                        f.world_T_camera), f.segmentation == oid, gt[0])
     with pytest.raises(PerceptionError):
         tr.start(f, f.segmentation == oid, np.full((4, 4), np.nan))
-    with pytest.raises(ConfigError, match="lost_fitness"):
-        validate(TrackerConfig(lost_fitness=1.5))
+    with pytest.raises(ConfigError, match="lost_confidence"):
+        validate(TrackerConfig(lost_confidence=1.5))
 
 
 def test_keyframes_join_by_view_angle_up_to_the_cap(carry):
@@ -135,3 +135,13 @@ def test_threaded_tracker_matches_synchronous(carry):
         assert threaded.processed == 11
     err = pose_errors(threaded.latest().pose, gt[11])
     assert err[0] < 3.0
+
+
+def test_bench_takes_tracker_settings():
+    from yodo.bench.tracker import _parse
+
+    opts, cfg = _parse(["sequences=2", "slide_range_m=0.02", "redetect_angles_deg=(-5,0,5)"])
+    assert opts.sequences == 2 and cfg.slide_range_m == 0.02
+    assert cfg.redetect_angles_deg == (-5.0, 0.0, 5.0)
+    with pytest.raises(ConfigError, match="lost_confidence"):
+        _parse(["lost_confidence=2"])

@@ -20,13 +20,15 @@ axis, at the bottom face: a point every z-rotation symmetry fixes), and rotation
 rotations about the object's z axis (the angle between the true and estimated z axes); the
 rotation error without symmetry is reported too. A sequence counts as lost if any frame reports
 lost. Only the tracker's step() is timed, on one core (process pinned, cv2 and Open3D on one
-thread); rendering is not. The tracker is started from the ground-truth pose (NUNOCS's in the
+thread), in wall time (hz) and in CPU time (cpu_hz: the same less what other processes on the
+core took); rendering is not. The tracker is started from the ground-truth pose (NUNOCS's in the
 method), the ground-truth mask of frame 0 and the object's box from the manifest (NUNOCS's
 category-level box in the method); after that it reads only gray, depth and calibration.
 
 Args (key=value): sequences=N (default 24), frames=M (default 200; the motions are scaled to
 the sequence length), seed=S, assets=DIR (a folder holding gear/ and battery/ asset builds; by
-default both are built into a temporary folder, ~10 s).
+default both are built into a temporary folder, ~10 s), and any TrackerConfig field (for
+ablations: slide_weakness=1e-9 turns the slide search off, redetect_min_score=0.999 re-detection).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ import json
 import math
 import tempfile
 import time
+import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -58,9 +61,16 @@ class BenchOptions:
     assets: str = ""
 
 
-def _parse(args: list[str]) -> BenchOptions:
-    opts, _ = parse(args, asdict(BenchOptions()), {"sequences": 1, "frames": 10})
-    return BenchOptions(**opts)
+def _parse(args: list[str]):
+    """(BenchOptions, TrackerConfig): bench keys, and any TrackerConfig field, validated."""
+    from yodo.perception.tracker import TrackerConfig, validate
+
+    bench = asdict(BenchOptions())
+    tunable = {k: v for k, v in asdict(TrackerConfig()).items() if k not in bench}  # seed: bench's
+    opts, tracker = parse(args, bench, {"sequences": 1, "frames": 10}, tunable)
+    cfg = TrackerConfig(**tracker)
+    validate(cfg, prefix="")
+    return BenchOptions(**opts), cfg
 
 
 # -- poses and motions ---------------------------------------------------------------------------
@@ -269,7 +279,8 @@ def pose_errors(T_est: np.ndarray, T_gt: np.ndarray) -> tuple[float, float, floa
 
 
 def track_sequence(frames, gt, background, object_id, bounds, cfg=None):
-    """Run the tracker over a rendered sequence; per-frame errors, step seconds, lost flags."""
+    """Run the tracker over a rendered sequence: per-frame errors, step seconds (wall, CPU),
+    lost flags and results."""
     from yodo.perception.tracker import Tracker
 
     tracker = Tracker(cfg, background_depth=background)
@@ -277,9 +288,9 @@ def track_sequence(frames, gt, background, object_id, bounds, cfg=None):
     tracker.start(frames[0], mask0, gt[0], bounds=(bounds[0], bounds[1]))
     errs, times, lost, results = [], [], [], []
     for f, T in zip(frames[1:], gt[1:]):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = tracker.step(f)
-        times.append(time.perf_counter() - t0)
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
         errs.append(pose_errors(res.pose, T))
         lost.append(res.lost)
         results.append(res)
@@ -288,7 +299,8 @@ def track_sequence(frames, gt, background, object_id, bounds, cfg=None):
 
 def _clutter(specs: list[ObjectSpec], spec: ObjectSpec) -> trimesh.Trimesh:
     other = [s for s in specs if s.category != spec.category]
-    return other[hash(spec.name) % len(other)].mesh if other else spec.mesh
+    # crc32, not hash(): str hashes are salted per process, which made the scenes differ per run.
+    return other[zlib.crc32(spec.name.encode()) % len(other)].mesh if other else spec.mesh
 
 
 def run(args: list[str]) -> dict:
@@ -296,7 +308,7 @@ def run(args: list[str]) -> dict:
 
     from yodo.bench.camera import _one_core
 
-    opts = _parse(list(args))
+    opts, tracker_cfg = _parse(list(args))
     with tempfile.TemporaryDirectory() as tmp:
         if opts.assets:
             assets = Path(opts.assets)
@@ -321,7 +333,7 @@ def run(args: list[str]) -> dict:
             seed = opts.seed * 1000 + n
             frames, gt, bg, oid = make_sequence(spec, motion, opts.frames, seed,
                                                 clutter=_clutter(specs, spec))
-            err, dt, lost, _ = track_sequence(frames, gt, bg, oid, spec.bounds)
+            err, dt, lost, _ = track_sequence(frames, gt, bg, oid, spec.bounds, tracker_cfg)
             all_err.append(err)
             all_t.append(dt)
             rows.append({"object": spec.name, "motion": motion, "seed": seed,
@@ -342,9 +354,13 @@ def run(args: list[str]) -> dict:
         "rot_err_deg_p95": round(float(np.percentile(err[:, 1], 95)), 3),
         "rot_err_full_deg_mean": round(float(err[:, 2].mean()), 3),
         "lost_tracks": int(sum(r["lost"] for r in rows)),
-        "hz": round(float(1.0 / dt.mean()), 1),
-        "ms_per_frame": round(1e3 * float(dt.mean()), 3),
-        "ms_per_frame_p95": round(1e3 * float(np.percentile(dt, 95)), 3),
+        "hz": round(float(1.0 / dt[:, 0].mean()), 1),
+        "ms_per_frame": round(1e3 * float(dt[:, 0].mean()), 3),
+        "ms_per_frame_p95": round(1e3 * float(np.percentile(dt[:, 0], 95)), 3),
+        # CPU time on the pinned core: what the tracker costs, without the time other processes
+        # sharing that core took from it (wall time counts both).
+        "cpu_hz": round(float(1.0 / dt[:, 1].mean()), 1),
+        "cpu_ms_per_frame": round(1e3 * float(dt[:, 1].mean()), 3),
         "cores": 1,
         "per_sequence": rows,
     }

@@ -9,18 +9,30 @@ method, NUNOCS's; in tests and the bench, ground truth) and then, every frame:
    window), lifts both ends to 3D with depth and fits the motion by RANSAC + Kabsch.
    Corners, not ORB/SIFT descriptors: the objects are 20-60 px wide with smooth albedo, where
    descriptor detectors find few repeatable keypoints but sub-pixel corner tracking works;
-3. segments the object itself: depth pixels inside the projection of its box at the feature
+3. when the corners fail, or the image says their motion is worse than the prediction (the
+   evidence below), re-detects the object: the previous frame's object patch, turned by a few
+   angles in the image plane, matched by normalised cross-correlation around the prediction
+   (an abrupt push outruns the flow, whose coarse levels lock onto the still background);
+4. segments the object itself: depth pixels inside the projection of its box at the start
    pose, not matching the reference background depth, inside the object-frame box (+ margin)
    (and inside the caller's mask, if one is given). The box is the category-level bounding box
    (NUNOCS gives it with the 9D pose) or, without one, the initial cloud's, padded;
-4. refines by point-to-plane ICP (Open3D, Tukey-robust, coarse to fine) of the segmented cloud
+5. refines by point-to-plane ICP (Open3D, Tukey-robust, coarse to fine) of the segmented cloud
    against a model-free local model: the previous frame's cloud and the clouds of the nearest
    keyframes, all in the object frame;
-5. adds a keyframe when the view is >= 10 deg from every keyframe (pool of 15, `keyframes.py`),
+6. checks the fit against the whole depth image around it (`Evidence`: scene points the model
+   explains, scene points in the box it does not, model points in free space). Where the ICP's
+   point-to-plane information leaves a translation unconstrained (a cell seen side-on slides
+   along its axis unseen), it searches along that direction with the evidence, which sees the
+   part of the object a misplaced gate cut off; and it keeps the feature motion or the
+   prediction instead of the fit where the evidence clearly prefers them (a finger pressed on
+   a cell's end drags the ICP);
+7. adds a keyframe when the view is >= 10 deg from every keyframe (pool of 15, `keyframes.py`),
    whose pose-graph optimisation corrects the current pose.
 
-It reports a confidence (ICP inlier fraction x visible-points ratio) and flags the track lost,
-without raising, when the object leaves the view, no points are found, or the fit stays poor.
+It reports a confidence (the evidence's quality x the visible-points ratio) and flags the track
+lost, without raising, when the object leaves the view, no points are found, or the confidence
+stays low (the object hidden or the fit unsupported) for lost_patience frames.
 Lost is sticky: `start()` again to re-initialise. Frame.segmentation is never read.
 """
 
@@ -29,16 +41,20 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 import open3d as o3d
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 from yodo.errors import YodoError, require
 from yodo.observation import Frame, Intrinsics
 from yodo.perception.cloud import (PerceptionError, backproject, check_depth, estimate_normals,
-                                   invert, o3d_cloud, project, ransac_kabsch, roi_pixels,
-                                   transform, voxel_indices)
+                                   invert, o3d_cloud, point_to_plane_information, project,
+                                   ransac_kabsch, roi_pixels, rotation_angle_deg, transform,
+                                   voxel_indices, weakest_translation)
 from yodo.perception.keyframes import KeyframePool
 
 reg = o3d.pipelines.registration
@@ -79,7 +95,23 @@ class TrackerConfig:
     background_tol_m: float = 0.003
     background_tol_rel: float = 0.005
     min_points: int = 30
-    lost_fitness: float = 0.3
+    lost_confidence: float = 0.3  # a frame below it is poor; lost_patience of them, lost
+    redetect_radius_px: int = 40
+    redetect_min_score: float = 0.5
+    redetect_angles_deg: tuple[float, ...] = (-12.0, -6.0, 0.0, 6.0, 12.0)
+    # Slide search along a direction the ICP leaves unconstrained (see Fit.weakness).
+    slide_weakness: float = 0.01
+    slide_range_m: float = 0.03
+    slide_step_m: float = 0.002
+    slide_min_gain: float = 0.05  # score gain over staying, per model point
+    # A fit whose evidence quality reaches this needs no second opinion (no slide search, no
+    # falling back to the corners' motion or the prediction).
+    trusted_quality: float = 0.9
+    # Corners agreeing in this number are trusted without asking the evidence.
+    trusted_corners: int = 16
+    free_space_tol_m: float = 0.003
+    explained_m: float = 0.002  # a scene point this near the model is explained by it
+    same_pose_m: float = 0.0005  # poses that place the box this alike need no comparing
     lost_patience: int = 3  # consecutive poor frames before the track is lost
     seed: int = 0
 
@@ -87,16 +119,18 @@ class TrackerConfig:
 def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     k = lambda name: f"{prefix}.{name}" if prefix else name  # noqa: E731
     for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
-                 "ransac_threshold_m", "keyframe_angle_deg"):
+                 "ransac_threshold_m", "keyframe_angle_deg", "slide_weakness", "slide_range_m",
+                 "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
-                 "background_tol_rel"):
+                 "background_tol_rel", "slide_min_gain"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v >= 0, k(name), f"must be >= 0, got {v!r}")
     require(len(cfg.icp_distances_m) > 0 and all(d > 0 for d in cfg.icp_distances_m),
             k("icp_distances_m"), "needs at least one positive distance")
     for name in ("max_points", "icp_iterations", "max_corners", "lk_window_px", "lk_levels",
+                 "trusted_corners", "redetect_radius_px",
                  "ransac_iterations", "min_feature_inliers", "keyframe_capacity",
                  "model_keyframes", "min_points", "lost_patience", "corner_min_distance_px"):
         v = getattr(cfg, name)
@@ -105,7 +139,9 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     require(cfg.gate in ("box", "cylinder"), k("gate"), f"must be 'box' or 'cylinder', got "
                                                          f"{cfg.gate!r}")
     require(cfg.roi_margin_px >= 0, k("roi_margin_px"), "must be >= 0")
-    for name in ("corner_quality", "keyframe_min_confidence", "lost_fitness"):
+    require(len(cfg.redetect_angles_deg) > 0, k("redetect_angles_deg"), "needs at least one angle")
+    for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence", "trusted_quality",
+                 "redetect_min_score"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
 
@@ -124,6 +160,82 @@ class TrackResult:
     feature_inliers: int = 0
     reason: str = ""  # why the track is lost or the frame poor, else ""
     mask: np.ndarray | None = field(default=None, repr=False)  # flat pixel indices used
+
+
+@dataclass
+class Fit:
+    """An ICP result and how well it pins the translation down."""
+    cam_T_obj: np.ndarray
+    fitness: float  # fraction of the scene points with a model point within the ICP distance
+    inliers: np.ndarray  # indices of those scene points
+    # Smallest eigenvalue of the per-correspondence point-to-plane information of translation
+    # (rotation eliminated), in [0, 1]: ~0 when the surface lets the object slide, e.g. a
+    # cylinder along its axis with no end face in view; and that slide direction, object frame.
+    weakness: float
+    slide: np.ndarray
+
+
+class Evidence(NamedTuple):
+    """What the depth image says of the local model at one pose, in (thinned) points.
+
+    Scene points the model explains count for it; scene points inside the object's box that it
+    does not explain (a hand, or the object's own part the pose misplaced) count against, and
+    so do model points in free space: in front of the surface the camera sees at their pixel,
+    where the object cannot be. A gated fit (ICP) only ever sees the first two, and only inside
+    its gate; this also sees what a misplaced gate cut off.
+    """
+    explained: int
+    gated: int  # scene points inside the box at this pose
+    in_free_space: int
+    model: int
+
+    @property
+    def score(self) -> int:
+        return 2 * self.explained - self.gated - self.in_free_space
+
+    @property
+    def quality(self) -> float:
+        """In [0, 1]: the explained share of the box's points, less the model's share in free
+        space. Occluders in front of the object lower neither."""
+        return max(self.explained / max(self.gated, 1) - self.in_free_space / max(self.model, 1),
+                   0.0)
+
+
+class ImageEvidence:
+    """Evidence of one frame's depth image for any pose of the local model near where it was
+    gathered: call it with camera_T_object. in_box(object-frame points) -> mask is the
+    object's gate."""
+
+    def __init__(self, depth, K: Intrinsics, scene_points, model_points, in_box, *,
+                 reach_m: float, explained_m: float, free_space_tol_m: float):
+        self._depth, self._K, self._in_box = depth, K, in_box
+        self._scene, self._model = scene_points, model_points
+        self._tree = cKDTree(model_points)
+        self.reach_m, self._explained_m, self._free_tol_m = reach_m, explained_m, free_space_tol_m
+        self._seen: dict[bytes, Evidence] = {}  # a pose is often asked about more than once
+
+    def __call__(self, cam_T_obj: np.ndarray) -> Evidence:
+        key = cam_T_obj.tobytes()
+        if key not in self._seen:
+            self._seen[key] = self._judge(cam_T_obj)
+        return self._seen[key]
+
+    def _judge(self, cam_T_obj: np.ndarray) -> Evidence:
+        local = transform(invert(cam_T_obj), self._scene)
+        gated = local[self._in_box(local)]
+        near = self._tree.query(gated, distance_upper_bound=self._explained_m)[0] < np.inf
+        behind = free_space_count(self._depth, self._K, transform(cam_T_obj, self._model),
+                                  self._free_tol_m)
+        return Evidence(int(near.sum()), len(gated), behind, len(self._model))
+
+
+def free_space_count(depth, K: Intrinsics, pts_cam: np.ndarray, tol_m: float) -> int:
+    """How many points lie more than tol_m in front of the surface seen at their pixel."""
+    pts_cam = pts_cam[pts_cam[:, 2] > 0.05]
+    uv = np.rint(project(pts_cam, K)).astype(int)
+    ok = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
+    seen = depth[uv[ok, 1], uv[ok, 0]]
+    return int(np.count_nonzero(seen > pts_cam[ok, 2] + tol_m))
 
 
 def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -213,29 +325,52 @@ class Tracker:
         roi = self._roi(K, cam_T_pred, cfg.recovery_margin_m)
         if roi is None:
             return self._lose(frame, "object outside the view")
-        cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
-        recovering = inliers < cfg.min_feature_inliers
-        margin = cfg.recovery_margin_m if recovering else cfg.box_margin_m
-        roi = self._roi(K, cam_T_feat, margin)
-        if roi is None:
+        # The evidence looks as far as a recovering fit may move the object; a re-detection or
+        # a slide search, which may move it further, ask for a wider look.
+        evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.recovery_margin_m)
+        if evidence is None:
             return self._lose(frame, "object outside the view")
-        pts_cam, pix = self._segment(depth, K, cam_T_feat, roi, margin, mask)
-        if len(pts_cam) < cfg.min_points:
-            return self._lose(frame, f"only {len(pts_cam)} object points in view")
-        cam_T_obj, fitness, fit = self._icp(pts_cam, cam_T_feat, recovering)
-        fit_pix = pix[fit]
-        if recovering:  # the coarse gate let in whatever was near: re-gate at the fit
+        starts, cam_T_feat, inliers, evidence = self._starts(frame, depth, mask, cam_T_pred, roi,
+                                                             evidence)
+        fits = [self._register(depth, K, mask, T, recovering) for T, recovering in starts]
+        if all(isinstance(f, str) for f in fits):
+            return self._lose(frame, fits[0])
+        fits = [f for f in fits if not isinstance(f, str)]
+        pts_cam, pix, fit_pix, fit = fits[0] if len(fits) == 1 else \
+            max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
+        # A slide the surface leaves free shows as the model overhanging free space, or the box
+        # missing object points it cut off.
+        if fit.weakness < cfg.slide_weakness and \
+                evidence(fit.cam_T_obj).quality < cfg.trusted_quality:
+            if evidence.reach_m < cfg.slide_range_m:
+                wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
+                evidence = wide or evidence
+            start = self._search_slide(evidence, fit.cam_T_obj, fit.slide)
+            if start is not None:
+                again = self._register(depth, K, mask, start, False)
+                if not isinstance(again, str) and \
+                        evidence(again[3].cam_T_obj).score > evidence(fit.cam_T_obj).score:
+                    pts_cam, pix, fit_pix, fit = again
+        cam_T_obj = fit.cam_T_obj
+        found = evidence(cam_T_obj)
+        # ICP follows what its gate holds: a finger pressed on a cell's end drags it along the
+        # axis. Keep the feature motion or the prediction where the image says so.
+        for other in (cam_T_feat, cam_T_pred):
+            if found.quality < cfg.trusted_quality and self._beats(evidence, other, cam_T_obj):
+                cam_T_obj, found = other, evidence(other)
+        if cam_T_obj is not fit.cam_T_obj:
+            roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
+            if roi is None:
+                return self._lose(frame, "object outside the view")
             pts_cam, pix = self._segment(depth, K, cam_T_obj, roi, cfg.box_margin_m, mask)
-            if len(pts_cam) < cfg.min_points:
-                return self._lose(frame, f"only {len(pts_cam)} object points in view")
             fit_pix = pix
         visible = min(1.0, len(pts_cam) / (0.5 * self._ref_points))
-        confidence = float(np.clip(fitness * visible, 0.0, 1.0))
-        if fitness < cfg.lost_fitness:
+        confidence = float(np.clip(found.quality * visible, 0.0, 1.0))
+        if confidence < cfg.lost_confidence or len(pts_cam) < cfg.min_points:
             self._poor += 1
             if self._poor >= cfg.lost_patience:
                 return self._lose(frame, f"poor fit for {self._poor} frames "
-                                         f"(inlier fraction {fitness:.2f})")
+                                         f"(confidence {confidence:.2f})")
             # Keep the last pose, not a bad fit; coast without velocity.
             self._velocity = np.eye(4)
             return self._result(frame, confidence, len(pts_cam), inliers, pix,
@@ -319,8 +454,85 @@ class Tracker:
             return cam_T_pred, 0
         return T, int(inl.sum())
 
+    def _starts(self, frame, depth, mask, cam_T_pred, roi, evidence):
+        """Where to fit from: ([(camera_T_object, recovering)], the corners' pose or else the
+        re-detected one or the prediction, corner inliers, the evidence (widened where a
+        re-detection may have moved the object further))."""
+        cfg = self.cfg
+        K = frame.intrinsics
+        cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
+        starts = [(cam_T_feat, False)]
+        if inliers < cfg.min_feature_inliers or (inliers < cfg.trusted_corners and
+                                                 self._beats(evidence, cam_T_pred, cam_T_feat)):
+            # An abrupt push outran the flow (its coarse levels lock onto the still background
+            # around a small object), or a few corners agreed on a wrong motion: find the
+            # object's appearance again and track from there.
+            starts = [(cam_T_pred, True)]
+            cam_T_seen = self._redetect(frame.gray, K, cam_T_pred)
+            if cam_T_seen is not None:
+                wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
+                evidence = wide or evidence
+                cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_seen, roi)
+                if inliers >= cfg.min_feature_inliers and \
+                        not self._beats(evidence, cam_T_seen, cam_T_feat):
+                    starts = [(cam_T_feat, False)]
+                else:  # the appearance is only roughly placed: fit from it closely and widely
+                    inliers = 0
+                    cam_T_feat = cam_T_seen
+                    starts = [(cam_T_seen, False), (cam_T_seen, True)]
+            else:
+                inliers, cam_T_feat = 0, cam_T_pred
+        return starts, cam_T_feat, inliers, evidence
+
+    def _redetect(self, gray, K, cam_T_pred):
+        """The prediction moved to where the previous frame's object patch, turned in the image
+        plane by one of a few angles, matches best (normalised cross-correlation over the
+        object's own pixels): shifted across the line of sight and turned about it; or None."""
+        cfg = self.cfg
+        if self._patch is None:
+            return None
+        patch, patch_mask = self._patch
+        half = patch.shape[0] // 2
+        centre = transform(cam_T_pred, self._prev_points).mean(0)
+        if centre[2] <= 0.05:
+            return None
+        cu, cv = np.rint(project(centre[None], K)[0]).astype(int)
+        reach = half + cfg.redetect_radius_px
+        if cu - reach < 0 or cv - reach < 0 or cu + reach >= K.width or cv + reach >= K.height:
+            return None
+        window = np.asarray(gray, np.uint8)[cv - reach:cv + reach + 1, cu - reach:cu + reach + 1]
+        best = (-np.inf, 0.0, (0, 0))
+        for angle in cfg.redetect_angles_deg:
+            turn = cv2.getRotationMatrix2D((half, half), angle, 1.0)
+            size = patch.shape[::-1]
+            score = cv2.matchTemplate(window, cv2.warpAffine(patch, turn, size),
+                                      cv2.TM_CCOEFF_NORMED,
+                                      mask=cv2.warpAffine(patch_mask, turn, size,
+                                                          flags=cv2.INTER_NEAREST))
+            score[~np.isfinite(score)] = -1.0
+            _, top, _, at = cv2.minMaxLoc(score)
+            if top > best[0]:
+                best = (top, angle, at)
+        top, angle, (bu, bv) = best
+        if top < cfg.redetect_min_score:
+            return None
+        u, v = cu + bu - cfg.redetect_radius_px, cv + bv - cfg.redetect_radius_px
+        seen = np.array([(u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.0]) * centre[2]
+        # Counter-clockwise on screen (y down) is a negative turn about the viewing ray.
+        turn = np.eye(4)
+        turn[:3, :3] = Rotation.from_rotvec(-np.radians(angle) * seen / np.linalg.norm(seen)
+                                            ).as_matrix()
+        turn[:3, 3] = seen - turn[:3, :3] @ centre
+        return turn @ cam_T_pred
+
     def _segment(self, depth, K, cam_T_obj, roi, margin, mask):
         """The object's own points: in the box's projection, off the background, in the box."""
+        pts, pix = self._foreground(depth, K, roi, mask)
+        inside = self._inside(transform(invert(cam_T_obj), pts), margin)
+        return self._thin(pts[inside], pix[inside])
+
+    def _foreground(self, depth, K, roi, mask):
+        """Camera-frame points of the roi's pixels in the caller's mask and off the background."""
         cfg = self.cfg
         pix = roi_pixels(K, *roi)
         if mask is not None:
@@ -334,10 +546,7 @@ class Tracker:
             d = depth.reshape(-1)[pix]
             bg = (ref > 0) & (np.abs(d - ref) < cfg.background_tol_m + cfg.background_tol_rel * ref)
             pix = pix[~bg]
-        pts, pix = backproject(depth, K, pix)
-        local = transform(invert(cam_T_obj), pts)
-        inside = self._inside(local, margin)
-        return self._thin(pts[inside], pix[inside])
+        return backproject(depth, K, pix)
 
     def _inside(self, local: np.ndarray, margin: float) -> np.ndarray:
         inside = np.all((local >= self._lo - margin) & (local <= self._hi + margin), axis=1)
@@ -362,6 +571,79 @@ class Tracker:
         return o3d_cloud(np.concatenate([p for p, _ in parts]),
                          np.concatenate([n for _, n in parts]))
 
+    def _register(self, depth, K, mask, cam_T_init, recovering):
+        """Segment at cam_T_init and fit by ICP: (points, pixels, pixels the fit explained, Fit),
+        or why the object could not be found. Recovering: no feature motion, so a wider gate
+        and a coarser first ICP stage."""
+        cfg = self.cfg
+        margin = cfg.recovery_margin_m if recovering else cfg.box_margin_m
+        roi = self._roi(K, cam_T_init, margin)
+        if roi is None:
+            return "object outside the view"
+        pts_cam, pix = self._segment(depth, K, cam_T_init, roi, margin, mask)
+        if len(pts_cam) < cfg.min_points:
+            return f"only {len(pts_cam)} object points in view"
+        fit = self._icp(pts_cam, cam_T_init, recovering)
+        fit_pix = pix[fit.inliers]
+        if recovering:  # the coarse gate let in whatever was near: re-gate at the fit
+            pts_cam, pix = self._segment(depth, K, fit.cam_T_obj, roi, cfg.box_margin_m, mask)
+            if len(pts_cam) < cfg.min_points:
+                return f"only {len(pts_cam)} object points in view"
+            fit_pix = pix
+        return pts_cam, pix, fit_pix, fit
+
+    def _close(self, Ta: np.ndarray, Tb: np.ndarray) -> bool:
+        """Whether the two poses place every point of the object's box within same_pose_m."""
+        D = invert(Ta) @ Tb
+        reach = np.abs(np.stack([self._lo, self._hi])).max(0)
+        return bool(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
+                    * math.radians(rotation_angle_deg(D[:3, :3])) < self.cfg.same_pose_m)
+
+    def _beats(self, evidence, cam_T_a: np.ndarray, cam_T_b: np.ndarray) -> bool:
+        """Whether the image clearly prefers pose a to pose b (by slide_min_gain per point)."""
+        if self._close(cam_T_a, cam_T_b):
+            return False
+        a, b = evidence(cam_T_a), evidence(cam_T_b)
+        return a.score > b.score + self.cfg.slide_min_gain * a.model
+
+    def _evidence(self, depth, K, mask, cam_T_ref, reach_m):
+        """What the depth image within reach_m of the object's box at cam_T_ref says of poses
+        (an ImageEvidence), or None when that is out of view."""
+        cfg = self.cfg
+        roi = self._roi(K, cam_T_ref, reach_m)
+        if roi is None:
+            return None
+        pts, _ = self._foreground(depth, K, roi, mask)
+        pts = pts[voxel_indices(pts, cfg.voxel_m)]
+        pts = pts[self._inside(transform(invert(cam_T_ref), pts), reach_m)]
+        model = np.asarray(self._model(cam_T_ref).points)
+        model = model[voxel_indices(model, cfg.voxel_m)]  # keyframes overlap the last frame
+        return ImageEvidence(depth, K, pts, model, lambda p: self._inside(p, cfg.box_margin_m),
+                             reach_m=reach_m, explained_m=cfg.explained_m,
+                             free_space_tol_m=cfg.free_space_tol_m)
+
+    def _search_slide(self, evidence, cam_T_obj, slide):
+        """A better start along the fit's unconstrained direction, or None.
+
+        ICP cannot see a slide that the surface leaves free (a cell pushed end-on), and its
+        gate, set at the old pose, cuts off the part of the object that slid out. The evidence
+        score gates anew at each offset along the direction: the object's end is where
+        explained points and free space trade off.
+        """
+        cfg = self.cfg
+        offsets = np.arange(-cfg.slide_range_m, cfg.slide_range_m + 1e-9, cfg.slide_step_m)
+        shifted = np.repeat(cam_T_obj[None], len(offsets), axis=0)
+        shifted[:, :3, 3] += (offsets[:, None] * slide) @ cam_T_obj[:3, :3].T
+        found = [evidence(T) for T in shifted]
+        scores = np.array([e.score for e in found])
+        zero = int(np.argmin(np.abs(offsets)))
+        # Among offsets that clearly beat staying, the nearest: a flat score means no evidence.
+        better = np.flatnonzero(scores >= scores[zero] + cfg.slide_min_gain * found[zero].model)
+        if better.size == 0:
+            return None
+        near = np.abs(offsets - offsets[better[np.argmin(np.abs(offsets[better]))]])
+        return shifted[int(np.argmax(np.where(near <= 2 * cfg.slide_step_m, scores, -np.inf)))]
+
     def _icp(self, pts_cam, cam_T_init, recovering):
         cfg = self.cfg
         src = o3d_cloud(transform(invert(cam_T_init), pts_cam))
@@ -376,9 +658,13 @@ class Tracker:
                 reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=d / 2))
             res = reg.registration_icp(src, target, d, C, est, criteria)
             C = np.asarray(res.transformation)
-        inliers = np.asarray(res.correspondence_set)[:, 0] if res.fitness > 0 else \
-            np.empty(0, np.int64)
-        return cam_T_init @ invert(C), float(res.fitness), inliers
+        pairs = np.asarray(res.correspondence_set).reshape(-1, 2)
+        weakness, slide = 0.0, np.zeros(3)
+        if len(pairs):
+            info = point_to_plane_information(transform(C, np.asarray(src.points)[pairs[:, 0]]),
+                                              np.asarray(target.normals)[pairs[:, 1]])
+            weakness, slide = weakest_translation(info / len(pairs))
+        return Fit(cam_T_init @ invert(C), float(res.fitness), pairs[:, 0], weakness, slide)
 
     def _remember(self, frame, depth, pts_cam, pix, cam_T_obj, confidence, fit_pix=None):
         """Keep this frame as the previous one; make it a keyframe if its view is new.
@@ -408,8 +694,24 @@ class Tracker:
                 self._prev_points = transform(A, self._prev_points)
                 self._prev_normals = self._prev_normals @ A[:3, :3].T
         self._gray = np.asarray(frame.gray, np.uint8).copy()
+        self._patch = self._object_patch(self._gray, K, cam_T_obj)
         self._corners = self._detect(self._gray, depth, K, pix if fit_pix is None else fit_pix,
                                      obj_T_cam)
+
+    def _object_patch(self, gray, K, cam_T_obj):
+        """(square gray patch centred on the object's centroid, mask of its own pixels) of the
+        previous frame's points, for re-detection; None at the image border."""
+        pts = transform(cam_T_obj, self._prev_points)
+        uv = np.rint(project(pts, K)).astype(int)
+        cu, cv = np.rint(project(pts.mean(0)[None], K)[0]).astype(int)
+        # Room for the object's pixels turned by any angle about the centre.
+        half = int(np.abs(uv - (cu, cv)).max()) * 3 // 2 + 2
+        if cu - half < 0 or cv - half < 0 or cu + half >= K.width or cv + half >= K.height:
+            return None
+        mask = np.zeros((2 * half + 1, 2 * half + 1), np.uint8)
+        mask[uv[:, 1] - cv + half, uv[:, 0] - cu + half] = 255
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))  # thinned
+        return gray[cv - half:cv + half + 1, cu - half:cu + half + 1].copy(), mask
 
     def _detect(self, gray, depth, K, pix, obj_T_cam):
         """Corners on the object's pixels, with their object-frame 3D points."""
