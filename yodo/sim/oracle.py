@@ -142,16 +142,21 @@ class Oracle:
                 q = step.q
             return True
 
-        # Several arm configurations per goal: the one found before the grasp first, then the
-        # current one, then seeded random restarts (IK branches differ in how the path goes).
-        seeds = [q for q in (self._key_q, self._q_cmd) if q is not None]
+        # Several arm configurations per goal: IK from the current joints first, then from
+        # the keypose found before the grasp, then seeded random restarts (IK branches differ
+        # in how the rest of the way goes).
         for _, waypoints, key_tcp in sorted(options, key=lambda o: o[0]):
-            for attempt in range(len(seeds) + KEY_RESTARTS):
-                seed_q = seeds[attempt] if attempt < len(seeds) else None
-                key = self.arm.ik(key_tcp, q_seed=seed_q, seed=self.cfg.seed + attempt,
-                                  config=IKConfig(restarts=0 if seed_q is not None else 1,
-                                                  max_iterations=150),
-                                  accept=lambda q: not checker.in_collision(q))
+            for attempt in range(2 + KEY_RESTARTS):
+                if attempt == 0:
+                    key = self.motion.ik(key_tcp, self._q_cmd, checker=checker, restarts=10)
+                elif attempt == 1 and self._key_q is None:
+                    continue
+                else:
+                    seed_q = self._key_q if attempt == 1 else None
+                    key = self.arm.ik(key_tcp, q_seed=seed_q, seed=self.cfg.seed + attempt,
+                                      config=IKConfig(restarts=0 if seed_q is not None else 1,
+                                                      max_iterations=150),
+                                      accept=lambda q: not checker.in_collision(q))
                 if key.success and roomy(key.q) and path_clear(key.q, waypoints):
                     self._key_q = key.q
                     return waypoints, key_tcp, key.q
@@ -249,7 +254,7 @@ class Oracle:
     def goal_rotations(self) -> list[np.ndarray]:
         """Final object orientations in the receptacle frame (its symmetric copies)."""
         env = self.env
-        yaws = np.radians(np.arange(0, 360, 30))
+        yaws = np.radians(np.arange(0, 360, 45))
         # The object is symmetric about its own axis: any rotation about it is a goal.
         if env.task_name == "battery_assembly":  # lying along the tray, flat end at the spring
             lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
