@@ -11,7 +11,9 @@ every transfer needs a real plan. Figures:
   (ManiSkill control step plus PhysX), i.e. without the oracle's planning and IK;
 - ``real_time_factor_free_motion``: the cell stepping while the arm swings through the
   workspace, nothing in contact;
-- ``rrt_plan_s_median`` / ``_p90``: wall time per joint-space plan, simplification included.
+- ``rrt_plan_s_median`` / ``_p90``: wall time per joint-space plan, simplification included;
+- ``*_cpu``: the same ratios over this process's CPU time instead of wall time, which other
+  jobs sharing the cores do not inflate (the machine's 2 cores are often shared).
 
 Args: episodes=N per task (default 3), seed=N, obstacle=true|false.
 """
@@ -27,14 +29,15 @@ from yodo.bench.options import parse
 DEFAULTS = dict(episodes=3, seed=0, obstacle=True)
 
 
-def _free_motion_rtf(env, seconds: float = 4.0) -> float:
+def _free_motion_rtf(env, seconds: float = 4.0) -> tuple[float, float]:
+    """(wall, CPU) real-time factors of the cell while the arm swings, nothing in contact."""
     q0 = env.agent.arm_qpos()
     steps = round(seconds * env.task.cell.control_hz)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         phase = 2 * np.pi * k / steps
         env.command(q0 + 0.4 * np.sin(phase) * np.array([1, 0.5, 0.5, 0.5, 0.5, 0.5, 1]), 0.025)
-    return seconds / (time.perf_counter() - t0)
+    return seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0)
 
 
 def run(args: list[str]) -> dict:
@@ -46,29 +49,33 @@ def run(args: list[str]) -> dict:
     opts, _ = parse(args, DEFAULTS, minimum=dict(episodes=1))
     torch.set_num_threads(1)
     settings = [("gear_insertion", dict(clearance_mm=0.1)), ("battery_standing", {})]
-    sim_s = wall_s = step_s = 0.0
+    sim_s = wall_s = step_s = cpu_s = step_cpu_s = 0.0
     plans, successes, free = [], [], []
     for task, extra in settings:
         env = make_env(task, assets_dir="results/assets", obstacle=opts["obstacle"])
         tests = [e["name"] for e in env._manifest["instances"] if e["split"] == "test"]
         command = env.command
-        spent = [0.0]
+        spent = [0.0, 0.0]
 
         def timed(q, opening, _command=command, _spent=spent):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             _command(q, opening)
             _spent[0] += time.perf_counter() - t
+            _spent[1] += time.process_time() - c
 
         env.command = timed
         for k in range(opts["episodes"]):
             seed = opts["seed"] * 1000 + k
             env.reset(seed=seed, options=dict(instance=tests[k % len(tests)], **extra))
+            c0 = time.process_time()
             result = Oracle(env, OracleConfig(seed=seed)).run()
+            cpu_s += time.process_time() - c0
             sim_s += result["sim_s"]
             wall_s += result["wall_s"]
             plans += result["plan_s"]
             successes.append(result["success"])
         step_s += spent[0]
+        step_cpu_s += spent[1]
         env.command = command
         free.append(_free_motion_rtf(env))
         env.close()
@@ -76,11 +83,16 @@ def run(args: list[str]) -> dict:
     return dict(
         real_time_factor=sim_s / wall_s,
         real_time_factor_physics=sim_s / step_s,
-        real_time_factor_free_motion=float(np.mean(free)),
+        real_time_factor_free_motion=float(np.mean([f[0] for f in free])),
+        real_time_factor_cpu=sim_s / cpu_s,
+        real_time_factor_physics_cpu=sim_s / step_cpu_s,
+        real_time_factor_free_motion_cpu=float(np.mean([f[1] for f in free])),
         rrt_plan_s_median=float(np.median(plans)),
         rrt_plan_s_p90=float(np.percentile(plans, 90)),
         plans=int(len(plans)),
         episodes=len(successes),
         oracle_success_rate=float(np.mean(successes)),
         obstacle=opts["obstacle"],
+        timestep_s=env.task.cell.physics.timestep_s,
+        control_hz=env.task.cell.control_hz,
     )
