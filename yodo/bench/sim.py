@@ -50,7 +50,7 @@ def run(args: list[str]) -> dict:
     torch.set_num_threads(1)
     settings = [("gear_insertion", dict(clearance_mm=0.1)), ("battery_standing", {})]
     sim_s = wall_s = step_s = cpu_s = step_cpu_s = 0.0
-    plans, successes, free = [], [], []
+    plans, successes, free, failures = [], [], [], []
     for task, extra in settings:
         env = make_env(task, assets_dir="results/assets", obstacle=opts["obstacle"])
         tests = [e["name"] for e in env._manifest["instances"] if e["split"] == "test"]
@@ -74,6 +74,8 @@ def run(args: list[str]) -> dict:
             wall_s += result["wall_s"]
             plans += result["plan_s"]
             successes.append(result["success"])
+            if not result["success"]:
+                failures.append(f"{task} {tests[k % len(tests)]}: {result['failure_detail'] or result['failure_reason']}")
         step_s += spent[0]
         step_cpu_s += spent[1]
         env.command = command
@@ -92,6 +94,7 @@ def run(args: list[str]) -> dict:
         plans=int(len(plans)),
         episodes=len(successes),
         oracle_success_rate=float(np.mean(successes)),
+        oracle_failures=failures,
         obstacle=opts["obstacle"],
         timestep_s=env.task.cell.physics.timestep_s,
         control_hz=env.task.cell.control_hz,

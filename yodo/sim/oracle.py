@@ -91,8 +91,8 @@ class Oracle:
                 return
             tcp = world_T_obj_goal @ np.linalg.inv(obj) @ self.arm.fk(self._q_cmd)
             res = self.motion.ik(tcp, self._q_cmd)
-            if not res.success:
-                raise MotionFailure("planning_failed", "alignment step left the workspace")
+            if not res.success:  # a joint limit in the way: go on from here, the check decides
+                return
             self.motion.send(res.q)
 
     def run(self) -> dict:
