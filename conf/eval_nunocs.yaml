@@ -6,6 +6,7 @@ defaults:
 
 checkpoint: results/nunocs/${category.name}/model.pt
 data_dir: results/nunocs/${category.name}/data_test
+assets_dir: results/assets/${category.name}
 out: results/nunocs/${category.name}/metrics.json
 
 hydra:

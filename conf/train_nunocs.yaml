@@ -8,6 +8,7 @@ defaults:
 
 seed: 0
 data_dir: results/nunocs/${category.name}/data_train   # manifest.json + shard_NNNNN.npz (rule datagen, split=train)
+assets_dir: results/assets/${category.name}              # manifest.json (rule assets): symmetry.flip per instance
 out_dir: results/nunocs/${category.name}         # model.pt + train_log.json
 progress: true
 

@@ -128,3 +128,64 @@ def test_failed_build_leaves_no_manifest(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError):
         build(cfg)
     assert not (tmp_path / "manifest.json").exists()
+
+
+FIVE_DEG = np.radians(5.0) * np.arange(72)
+
+
+def test_flip_detector_reads_the_geometry():
+    from yodo.assets import battery, gear
+    from yodo.geometry.polygon import regular_polygon
+    from yodo.geometry.solid import Slab, flip_symmetric
+
+    disk = lambda r: regular_polygon(r, 32)  # noqa: E731
+    # a stack mirrored about its mid-plane (a bobbin)
+    bobbin = [Slab(0.0, 0.002, disk(0.01)), Slab(0.002, 0.008, disk(0.004)), Slab(0.008, 0.010, disk(0.01))]
+    assert flip_symmetric(bobbin, FIVE_DEG)
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1.0]]) * 0.01
+    turned = square @ np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]).T
+    # two squares, the upper one turned by 0.3 rad: a half turn maps the pair onto itself only
+    # when composed with the rotation by 0.3 rad
+    assert not flip_symmetric([Slab(0, 0.01, square), Slab(0.01, 0.02, turned)], [0.0, -0.3])
+    assert flip_symmetric([Slab(0, 0.01, square), Slab(0.01, 0.02, turned)], [0.0, 0.3])
+    # a cell: the terminal nub at one end only; without it the cell is symmetric
+    assert not flip_symmetric(battery.slabs(battery.BatteryParams()), FIVE_DEG)
+    assert not flip_symmetric(battery.slabs(battery.BatteryParams(nub_height_mm=0.4, nub_diameter_mm=3.0)), FIVE_DEG)
+    assert flip_symmetric(battery.slabs(battery.BatteryParams(nub_height_mm=0.0, wrap_step_mm=0.2,
+                                                              wrap_step_length_mm=1.5)), FIVE_DEG)
+    # a gear: its simplified tooth profile mirrors within tolerance; a hub on one face breaks it
+    plain = gear.GearParams(module_mm=2.0, teeth=18, face_width_mm=15.0, bore_diameter_mm=12.0)
+    assert flip_symmetric(gear.slabs(plain), FIVE_DEG)
+    hub = gear.GearParams(module_mm=1.0, teeth=20, face_width_mm=10.0, bore_diameter_mm=6.0,
+                          hub_diameter_mm=12.0, hub_length_mm=10.0)
+    assert not flip_symmetric(gear.slabs(hub), FIVE_DEG)
+
+
+def test_manifest_records_the_flip_per_instance(built_assets):
+    from yodo.assets.symmetry import load_flips, rotation_group
+
+    for category in ("gear", "battery"):
+        root, m = built_assets[category]
+        for inst in m["instances"]:
+            params = inst["params"]
+            plain_gear = category == "gear" and params["hub_length_mm"] == 0
+            assert inst["symmetry"]["flip"] is plain_gear, inst["name"]
+        assert rotation_group(m) == {"type": "rotation_z", "axis": [0.0, 0.0, 1.0], "step_deg": 5.0, "order": 72}
+        names = [i["name"] for i in m["instances"]]
+        assert list(load_flips(root, names[::-1])) == [i["symmetry"]["flip"] for i in m["instances"]][::-1]
+
+
+def test_flip_readers_name_what_to_rerun(tmp_path, built_assets):
+    from yodo.assets.symmetry import load_flips
+    from yodo.errors import ArtifactError
+
+    root, m = built_assets["battery"]
+    with pytest.raises(ArtifactError, match="'nonesuch'.*rule 'datagen'"):
+        load_flips(root, ["nonesuch"])
+    old = dict(m, instances=[dict(i, symmetry={k: v for k, v in i["symmetry"].items() if k != "flip"})
+                             for i in m["instances"]])
+    (tmp_path / "manifest.json").write_text(json.dumps(old))
+    with pytest.raises(ArtifactError, match="symmetry.flip.*rule 'assets'"):
+        load_flips(tmp_path, [m["instances"][0]["name"]])
+    with pytest.raises(ArtifactError, match="rule 'assets'"):
+        load_flips(tmp_path / "missing", ["x"])

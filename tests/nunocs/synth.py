@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 SYMMETRY = {"type": "rotation_z", "axis": [0.0, 0.0, 1.0], "step_deg": 5.0, "order": 72}
+INSTANCE = "synthetic_annulus"
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
@@ -84,7 +85,8 @@ def batch(rng, n: int, n_points: int = 256, **kw) -> dict[str, np.ndarray]:
 
 def write_dataset(root: Path, n_samples: int, per_shard: int, n_points: int = 256, seed: int = 0,
                   category: str = "gear", symmetry=SYMMETRY) -> Path:
-    """Shards + manifest in the datagen layout under ``root``; returns root."""
+    """Shards + manifest in the datagen layout under ``root``, and the assets manifest of their
+    instance under ``root / "assets"``; returns root."""
     rng = np.random.default_rng(seed)
     root.mkdir(parents=True, exist_ok=True)
     shards = []
@@ -97,6 +99,17 @@ def write_dataset(root: Path, n_samples: int, per_shard: int, n_points: int = 25
         shards.append({"file": name, "samples": len(arrays["points"]),
                        "sha256": hashlib.sha256(buf.getvalue()).hexdigest()})
     manifest = {"version": 1, "category": category, "points_per_sample": n_points, "shards": shards,
-                "instances": ["synthetic_annulus"], "symmetry": symmetry}
+                "instances": [INSTANCE], "symmetry": symmetry}
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    write_assets(root / "assets", category, symmetry)
+    return root
+
+
+def write_assets(root: Path, category: str = "gear", symmetry=SYMMETRY, flip: bool = True) -> Path:
+    """The assets manifest of the synthetic annulus (under ``root``, which it returns), whose
+    ``symmetry.flip`` training and evaluation read; an annulus is flip-symmetric."""
+    root.mkdir(parents=True, exist_ok=True)
+    manifest = {"version": 1, "category": category,
+                "instances": [{"name": INSTANCE, "split": "train", "symmetry": {**symmetry, "flip": flip}}]}
     (root / "manifest.json").write_text(json.dumps(manifest))
     return root

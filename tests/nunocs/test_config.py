@@ -45,7 +45,7 @@ def test_cli_trains_a_smoke_model(tmp_path):
 
     data = synth.write_dataset(tmp_path / "data", 30, 15, n_points=64)
     out = tmp_path / "out"
-    r = run_yodo("train-nunocs", "category=gear", "nunocs=smoke", f"data_dir={data}", f"out_dir={out}",
+    r = run_yodo("train-nunocs", "category=gear", "nunocs=smoke", f"data_dir={data}", f"assets_dir={data / 'assets'}", f"out_dir={out}",
                  "nunocs.epochs=1", "nunocs.num_threads=1", f"hydra.run.dir={out}/.hydra_run")
     assert r.returncode == 0, r.stderr
     assert (out / "model.pt").is_file() and (out / "train_log.json").is_file()

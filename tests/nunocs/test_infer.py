@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+import torch
 
 from tests.nunocs import synth
+from tests.nunocs.conftest import tiny_cfg
 from yodo.errors import ArtifactError, YodoError
 from yodo.nunocs.infer import NunocsInputError, benchmark, load_model, predict
 
@@ -73,3 +75,67 @@ def test_benchmark_reports_milliseconds(overfit):
     model, _, batch, _ = overfit
     ms = benchmark(model, list(batch["points"][:3]), warmup=1)
     assert 0 < ms < 5000
+
+
+def test_axis_error_is_unsigned_only_for_flip_symmetric_instances():
+    from scipy.spatial.transform import Rotation
+
+    from yodo.nunocs.evaluate import z_axis_angle_deg
+
+    eye = np.eye(3)
+    for tilt in (0.0, 30.0, 150.0, 180.0):
+        R = Rotation.from_euler("xz", [tilt, 40.0], degrees=True).as_matrix()  # the spin about z is free
+        assert z_axis_angle_deg(R, eye) == pytest.approx(tilt, abs=1e-6)
+        assert z_axis_angle_deg(R, eye, flip_symmetric=True) == pytest.approx(min(tilt, 180.0 - tilt), abs=1e-6)
+
+
+class _FixedOutput(torch.nn.Module):
+    """Stands in for the net: the same output whatever the cloud."""
+
+    def __init__(self, cfg, out):
+        super().__init__()
+        from yodo.nunocs.model import NunocsNet
+
+        self.cfg, self.out, self.decoder = cfg, out, NunocsNet(cfg)
+        self.anchor = torch.nn.Parameter(torch.zeros(1))  # predict asks the parameters for a device
+
+    def forward(self, points):
+        return self.out
+
+    def predict_coords(self, out):
+        return self.decoder.predict_coords(out)
+
+
+def _two_moded_z(labels, up_share, rng):
+    """Bin logits at the labels in x, y; in z two modes, at u and 1 - u, the true one stronger on
+    ``up_share`` of the points and weaker on the rest (a view that hardly shows which end is up)."""
+    n, nb = len(labels), 100
+    logits = torch.full((1, n, 3, nb), -30.0, dtype=torch.float64)
+    idx = np.clip((labels * nb).astype(int), 0, nb - 1)
+    rows = np.arange(n)
+    for axis in (0, 1):
+        logits[0, rows, axis, idx[:, axis]] = 0.0
+    up = rng.random(n) < up_share
+    logits[0, rows, 2, idx[:, 2]] = torch.from_numpy(np.where(up, 0.0, -0.5))
+    logits[0, rows, 2, nb - 1 - idx[:, 2]] = torch.from_numpy(np.where(up, -0.5, 0.0))
+    return logits
+
+
+@pytest.mark.parametrize("up_share", [0.3, 0.7])
+def test_consistent_axis_decides_up_once_per_cloud(up_share):
+    from yodo.nunocs.evaluate import z_axis_angle_deg
+    from yodo.nunocs.infer import as_model
+
+    rng = np.random.default_rng(3)
+    s = synth.sample(rng, 128)
+    out = {"logits": _two_moded_z(s["nunocs"].astype(np.float64), up_share, rng),
+           "scale": torch.from_numpy(s["scale"][None].astype(np.float64))}
+    R_true = s["camera_T_nunocs"][:3, :3].astype(np.float64)
+    errors = {}
+    for consistent in (False, True):
+        cfg = tiny_cfg(bins=100, consistent_axis=consistent)
+        pose = predict(as_model(_FixedOutput(cfg, out)), s["points"])
+        errors[consistent] = z_axis_angle_deg(pose.R, R_true)
+    assert min(errors[False], 180.0 - errors[False]) > 5.0  # the per-point modes mix and tilt the axis
+    expected = 0.0 if up_share > 0.5 else 180.0  # the majority of the net's z evidence wins
+    assert abs(errors[True] - expected) < 2.0, errors

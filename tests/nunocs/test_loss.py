@@ -10,8 +10,8 @@ import torch.nn.functional as F
 from tests.nunocs import synth
 from tests.nunocs.conftest import tiny_cfg
 from yodo.errors import ConfigError
-from yodo.nunocs.loss import (label_bins, nunocs_bins_loss, nunocs_loss, nunocs_regression_loss, scale_loss,
-                              symmetry_rotations)
+from yodo.nunocs.loss import (flip_labels, label_bins, nunocs_bins_loss, nunocs_loss, nunocs_regression_loss,
+                              scale_loss, symmetry_rotations)
 
 
 def _labels(n=3, points=64, seed=0):
@@ -99,6 +99,44 @@ def test_regression_loss_is_invariant_under_the_group(kind):
     a1, _ = nunocs_regression_loss(coords, labels, rots[:1], kind)
     b1, _ = nunocs_regression_loss(coords, _rotate(labels, 25.0), rots[:1], kind)
     assert not torch.allclose(a1, b1, rtol=1e-3)
+
+
+@pytest.mark.parametrize("k", [0, 13])
+def test_the_flip_costs_nothing_only_for_flip_symmetric_samples(k):
+    torch.manual_seed(k)
+    labels = _labels()
+    moved = flip_labels(_rotate(labels, 5.0 * k))  # a half turn about an in-plane axis
+    rots = symmetry_rotations(synth.SYMMETRY, dtype=torch.float64)
+    flip = torch.tensor([True, False, True])
+    logits = torch.randn(3, 64, 3, 100, dtype=torch.float64) * 3
+    a, _ = nunocs_bins_loss(logits, labels, rots, flip=flip)
+    b, _ = nunocs_bins_loss(logits, moved, rots, flip=flip)
+    assert torch.allclose(a[flip], b[flip], rtol=1e-9)
+    assert ((a[~flip] - b[~flip]).abs() > 1.0).all()
+    a0, _ = nunocs_bins_loss(logits, labels, rots)  # no instance flip-symmetric: Q is the rotations
+    b0, _ = nunocs_bins_loss(logits, moved, rots)
+    assert ((a0 - b0).abs() > 1.0).all()
+    coords = torch.rand(3, 64, 3, dtype=torch.float64)
+    ra, _ = nunocs_regression_loss(coords, labels, rots, flip=flip)
+    rb, _ = nunocs_regression_loss(coords, moved, rots, flip=flip)
+    assert torch.allclose(ra[flip], rb[flip], rtol=1e-9) and ((ra[~flip] - rb[~flip]).abs() > 1e-3).all()
+    # a net predicting the flipped twin exactly: free where the flip is a symmetry, and the index
+    # says which half of Q (K rotations, then K flipped ones) it came from
+    twin = F.one_hot(label_bins(moved, 100), 100).double() * 50.0
+    got, idx = nunocs_bins_loss(twin, labels, rots, flip=flip)
+    plain, _ = nunocs_bins_loss(twin, labels, rots, flip=~flip)
+    assert (got[flip] < 0.05 * plain[flip]).all() and (idx[flip] >= 72).all() and (idx[~flip] < 72).all()
+
+
+def test_the_flip_is_off_with_the_plain_loss():
+    labels = _labels().float()
+    moved = flip_labels(labels)
+    out = {"logits": F.one_hot(label_bins(moved, 100), 100).float() * 50.0, "scale": torch.ones(3, 3)}
+    flip = torch.ones(3, dtype=torch.bool)
+    rots = symmetry_rotations(synth.SYMMETRY)
+    sym = nunocs_loss(out, labels, torch.ones(3, 3), rots, tiny_cfg(), flip)
+    plain = nunocs_loss(out, labels, torch.ones(3, 3), rots[:1], tiny_cfg(symmetric_loss=False), flip)
+    assert float(sym["nunocs"]) < 0.05 * float(plain["nunocs"])
 
 
 def test_total_loss_weights_and_scale_term():

@@ -44,7 +44,8 @@ def test_learning_rate_schedule():
 
 
 def _smoke(tmp_path, data, name, *extra):
-    cfg = compose_train("nunocs=smoke", f"data_dir={data}", f"out_dir={tmp_path / name}", "progress=false",
+    cfg = compose_train("nunocs=smoke", f"data_dir={data}", f"assets_dir={data / 'assets'}",
+                        f"out_dir={tmp_path / name}", "progress=false",
                         "nunocs.num_threads=1", "nunocs.num_samples=40", "nunocs.epochs=2", *extra)
     train(cfg)
     return tmp_path / name

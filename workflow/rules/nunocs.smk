@@ -42,7 +42,8 @@ rule datagen_eval:
 
 rule train_nunocs:
     input:
-        f"{RESULTS}/nunocs/{{category}}/data_train",
+        data=f"{RESULTS}/nunocs/{{category}}/data_train",
+        assets=f"{RESULTS}/assets/{{category}}",
     output:
         model=f"{RESULTS}/nunocs/{{category}}/model.pt",
         train_log=f"{RESULTS}/nunocs/{{category}}/train_log.json",
@@ -61,7 +62,7 @@ rule train_nunocs:
         gpus=1 if config["profile"] == "paper" else 0,
     shell:
         "yodo train-nunocs category={wildcards.category} nunocs={params.profile} seed={params.seed} "
-        "data_dir={input} out_dir={params.out_dir} progress=false nunocs.num_threads={threads} "
+        "data_dir={input.data} assets_dir={input.assets} out_dir={params.out_dir} progress=false nunocs.num_threads={threads} "
         "hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1"
 
 
@@ -69,6 +70,7 @@ rule eval_nunocs:
     input:
         model=f"{RESULTS}/nunocs/{{category}}/model.pt",
         data=f"{RESULTS}/nunocs/{{category}}/data_test",
+        assets=f"{RESULTS}/assets/{{category}}",
     output:
         f"{RESULTS}/nunocs/{{category}}/metrics.json",
     log:
@@ -80,4 +82,5 @@ rule eval_nunocs:
     threads: 1
     shell:
         "yodo eval-nunocs category={wildcards.category} checkpoint={input.model} data_dir={input.data} "
+        "assets_dir={input.assets} "
         "out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"

@@ -22,6 +22,7 @@ from rich.progress import Progress
 
 from yodo.assets import categories
 from yodo.assets.config import AssetsConfig
+from yodo.assets.symmetry import instance_symmetry
 from yodo.errors import ConfigError
 from yodo.geometry.solid import convex_parts, prism_mesh, render_mesh
 from yodo.io import atomic_write_json, atomic_write_text
@@ -91,8 +92,6 @@ def build(cfg: AssetsConfig) -> dict:
     manifest_path.unlink(missing_ok=True)
     t0 = time.perf_counter()
     items = instance_specs(cfg, cat)
-    step = cfg.category.symmetry_step_deg
-    symmetry = {"type": "rotation_z", "axis": [0.0, 0.0, 1.0], "step_deg": step, "order": int(round(360 / step))}
     instances, receptacles = [], []
     with Progress(console=Console(stderr=True), transient=True) as progress:
         task = progress.add_task(f"assets {cat.name}", total=len(items))
@@ -101,7 +100,7 @@ def build(cfg: AssetsConfig) -> dict:
             entry = {"name": name, "split": split, "params": asdict(params)}
             solid, obj_parts = _write_solid(root, name, slabs)
             entry.update(solid)
-            entry["symmetry"] = symmetry
+            entry["symmetry"] = instance_symmetry(cfg.category.symmetry_step_deg, slabs)
             instances.append(entry)
             for spec in cat.receptacles(name, params, cfg.receptacles):
                 rentry = {"name": spec.name, "kind": spec.kind, "for_instance": name, "params": spec.params}

@@ -12,6 +12,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import Progress
 
+from yodo.assets.symmetry import rotation_group
 from yodo.datagen.config import DatagenConfig
 from yodo.datagen.shards import MANIFEST_VERSION, pack, shard_name, write_shard
 from yodo.io import atomic_write_json, read_json
@@ -73,7 +74,9 @@ def generate(cfg: DatagenConfig) -> dict:
         "points_per_sample": cfg.points_per_sample,
         "image_size": [cfg.camera.height, cfg.camera.width],
         "instances": instances,
-        "symmetry": assets["instances"][0]["symmetry"],
+        # The category's rotations; whether an instance is also symmetric under a flip stays in the
+        # assets manifest, which training and evaluation read by instance name.
+        "symmetry": rotation_group(assets, Path(cfg.assets_dir) / "manifest.json"),
         "shards": shards,
         "seed": cfg.seed,
         "config": json.loads(json.dumps(cfg_dict)),

@@ -5,6 +5,7 @@ slabs along its z axis. One description yields both meshes:
 - the render / ray-cast mesh: the boolean union of the extruded slabs (manifold3d), watertight;
 - the collision shape: each slab's profile decomposed exactly into convex polygons, each extruded
   into a convex prism. Their union is the same solid, vertex for vertex.
+The same description answers whether the solid is symmetric under a flip (``flip_symmetric``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from dataclasses import dataclass, field
 
 import manifold3d
 import numpy as np
+import shapely
+import shapely.affinity
 import trimesh
 
 from yodo.geometry.polygon import ccw, convex_decomposition, to_shapely
@@ -97,3 +100,40 @@ def prism_mesh(vertices: np.ndarray) -> trimesh.Trimesh:
     top = np.column_stack([np.full(n - 2, n), n + np.arange(1, n - 1), n + np.arange(2, n)])
     sides = np.vstack([np.column_stack([i, j, n + j]), np.column_stack([i, n + j, n + i])])
     return trimesh.Trimesh(vertices=vertices, faces=np.vstack([bottom, top, sides]), process=False)
+
+
+
+# A solid counts as flip-symmetric when no part of the difference between it and its flipped copy
+# is thicker than this, in z and across: twice the 0.02 mm to which gear profiles are simplified
+# (a mirrored simplified ring lies within 0.04 mm of the ring), with margin, and far below a real
+# feature such as a battery's terminal nub (>= 0.4 mm high) or a gear's hub.
+FLIP_TOLERANCE_M = 5e-5
+
+
+def _section(slabs: list[Slab], z: float):
+    """The solid's cross-section at height ``z`` (a shapely geometry, possibly empty)."""
+    return shapely.union_all([to_shapely(s.outer, s.holes) for s in slabs if s.z0 < z < s.z1])
+
+
+def flip_symmetric(slabs: list[Slab], angles_rad) -> bool:
+    """Whether a half turn about an in-plane axis through the bounding box centre, composed with a
+    rotation about z by one of ``angles_rad``, maps the slab stack onto itself.
+
+    The half turn about x maps (x, y, z) to (x, -y, z_lo + z_hi - z). Between consecutive slab ends
+    and their mirror images both the solid and its flip are prisms, so they are compared on the
+    cross-section at each such interval's midpoint: the flip fails where the difference holds a
+    disk of radius FLIP_TOLERANCE_M over an interval longer than that.
+    """
+    if not slabs:
+        raise ValueError("a solid needs at least one slab")
+    lo, hi = min(s.z0 for s in slabs), max(s.z1 for s in slabs)
+    ends = sorted({e for s in slabs for e in (s.z0, s.z1, lo + hi - s.z0, lo + hi - s.z1)})
+    pairs = [(_section(slabs, 0.5 * (a + b)),
+              shapely.affinity.scale(_section(slabs, lo + hi - 0.5 * (a + b)), 1.0, -1.0, origin=(0, 0)))
+             for a, b in zip(ends[:-1], ends[1:]) if b - a > FLIP_TOLERANCE_M]
+
+    def maps_onto_itself(angle: float) -> bool:
+        return all(a.symmetric_difference(shapely.affinity.rotate(b, angle, origin=(0, 0), use_radians=True))
+                   .buffer(-FLIP_TOLERANCE_M).is_empty for a, b in pairs)
+
+    return any(maps_onto_itself(float(angle)) for angle in angles_rad)

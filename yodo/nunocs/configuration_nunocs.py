@@ -75,6 +75,10 @@ class NunocsConfig:
     # the least-squares scale: on datagen gear views after a short cpu-profile run, the median
     # extents came out x0.79 with "umeyama" and x1.01 with "symmetric".
     fit_scale: str = "symmetric"
+    # One up/down decision per cloud instead of one per point (infer.py, step 4). On the battery
+    # test views of the cpu-profile net the median axis error, sign ignored, fell from 10.2 to
+    # 2.5 deg (gear: 3.8 to 2.6).
+    consistent_axis: bool = True
 
 
 @dataclass
@@ -83,6 +87,7 @@ class TrainNunocsConfig:
     nunocs: NunocsConfig = field(default_factory=NunocsConfig)
     seed: int = 0
     data_dir: str = MISSING  # the datagen shards + manifest.json
+    assets_dir: str = MISSING  # the assets manifest: which instances are flip-symmetric (symmetry.flip)
     out_dir: str = MISSING  # model.pt and train_log.json go here
     progress: bool = True  # a rich progress bar on stderr (per-epoch lines are always printed)
 
@@ -142,6 +147,7 @@ def validate(cfg: TrainNunocsConfig) -> None:
     categories.get(cfg.category.name)  # unknown category -> ConfigError
     validate_nunocs(cfg.nunocs)
     require(bool(cfg.data_dir), "data_dir", "must be set")
+    require(bool(cfg.assets_dir), "assets_dir", "must be set")
     require(bool(cfg.out_dir), "out_dir", "must be set")
     # nunocs.device=cuda without a CUDA device is refused when training starts (train._device), so
     # the paper profile still composes on a CPU-only machine.

@@ -3,7 +3,9 @@
 The scenes are datagen shards of the *test* split (rule ``datagen_eval``), made with their own
 seed; no test instance is ever in the training shards. Metrics:
 - rotation error, symmetry-aware: the category is symmetric about its z axis, so the error is
-  the angle between the predicted and true z axes;
+  the angle between the predicted and true z axes; for an instance that is also symmetric under a
+  flip (``symmetry.flip`` in the assets manifest: a gear without a hub) the axes are unsigned, as
+  up and down cannot be told apart;
 - translation error of the NUNOCS box centre;
 - per-axis scale error, |predicted extent - true extent| / true extent, per axis;
 - NOCS-style accuracy: the fraction of views within 5 deg and 5 mm, and within 10 deg and 10 mm.
@@ -31,6 +33,7 @@ class EvalNunocsConfig:
     category: CategoryConfig = field(default_factory=CategoryConfig)
     checkpoint: str = MISSING  # model.pt of rule train_nunocs
     data_dir: str = MISSING  # test-split datagen shards of rule datagen_eval
+    assets_dir: str = MISSING  # the assets manifest: which test instances are flip-symmetric
     out: str = MISSING  # metrics.json
     max_views: int = 0  # 0: all views in data_dir
 
@@ -42,9 +45,11 @@ def validate(cfg: EvalNunocsConfig) -> None:
     require(cfg.max_views >= 0, "max_views", f"must be >= 0, got {cfg.max_views}")
 
 
-def z_axis_angle_deg(R_pred: np.ndarray, R_true: np.ndarray) -> float:
+def z_axis_angle_deg(R_pred: np.ndarray, R_true: np.ndarray, flip_symmetric: bool = False) -> float:
+    """The rotation error modulo the rotations about z: the angle between the z axes, in [0, 180];
+    modulo a flip as well (unsigned axes, [0, 90]) for a flip-symmetric instance."""
     c = float(np.clip(np.dot(R_pred[:, 2], R_true[:, 2]), -1.0, 1.0))
-    return float(np.degrees(np.arccos(c)))
+    return float(np.degrees(np.arccos(abs(c) if flip_symmetric else c)))
 
 
 def metrics(rot_deg, trans_mm, scale_pct) -> dict:
@@ -58,15 +63,15 @@ def metrics(rot_deg, trans_mm, scale_pct) -> dict:
         "scale_err_pct_median_per_axis": [float(x) for x in np.median(scale_pct, axis=0)],
         "acc_5deg_5mm": float(np.mean((rot_deg < 5) & (trans_mm < 5))),
         "acc_10deg_10mm": float(np.mean((rot_deg < 10) & (trans_mm < 10))),
-        # Diagnostics: how many views have the axis upside down (a hubless gear or a cell seen
-        # side-on is nearly symmetric under that flip, which the category symmetry excludes),
-        # and the error when the axis's sign is ignored.
+        # Diagnostics: how many views have the axis upside down where that is an error (the
+        # instance is not flip-symmetric), and the error if the axis's sign were ignored for all.
         "flip_fraction": float(np.mean(rot_deg > 90)),
         "rot_err_deg_median_unsigned_axis": float(np.median(np.minimum(rot_deg, 180.0 - rot_deg))),
     }
 
 
 def evaluate(cfg: EvalNunocsConfig) -> dict:
+    from yodo.assets.symmetry import load_flips
     from yodo.nunocs.dataset import NunocsDataset
     from yodo.nunocs.infer import load_model, predict
 
@@ -79,6 +84,9 @@ def evaluate(cfg: EvalNunocsConfig) -> dict:
     ds = NunocsDataset(cfg.data_dir)
     n = len(ds) if cfg.max_views == 0 else min(cfg.max_views, len(ds))
     batch = ds.get(np.arange(n))
+    names = data_manifest["instances"]
+    flips = load_flips(cfg.assets_dir, names)
+    inst = np.asarray(batch["instance"][:n])
     rot, trans, scale, ms, failures = [], [], [], [], 0
     for i in range(n):
         t0 = time.perf_counter()
@@ -93,27 +101,26 @@ def evaluate(cfg: EvalNunocsConfig) -> dict:
         ms.append((time.perf_counter() - t0) * 1e3)
         T = batch["camera_T_nunocs"][i].astype(np.float64)
         ext = batch["extents"][i].astype(np.float64)
-        rot.append(z_axis_angle_deg(pose.R, T[:3, :3]))
+        rot.append(z_axis_angle_deg(pose.R, T[:3, :3], bool(flips[inst[i]])))
         trans.append(float(np.linalg.norm(pose.t - T[:3, 3]) * 1e3))
         # x and y are interchangeable under the symmetry about z: compare sorted radial extents.
         pred = np.r_[np.sort(pose.extents[:2]), pose.extents[2]]
         true = np.r_[np.sort(ext[:2]), ext[2]]
         scale.append(list(np.abs(pred - true) / true * 100.0))
     out = metrics(rot, trans, scale)
-    # Per test instance: where the errors come from (a hubless gear flips; a hub gear should not).
-    names = data_manifest["instances"]
-    inst = np.asarray(batch["instance"][:n])
+    # Per test instance: where the errors come from.
     out["per_instance"] = {
         names[k]: {key: metrics(np.asarray(rot)[inst == k], np.asarray(trans)[inst == k],
                                 np.asarray(scale)[inst == k])[key]
                    for key in ("rot_err_deg_median", "trans_err_mm_median", "scale_err_pct_median", "flip_fraction")}
-        | {"views": int((inst == k).sum())}
+        | {"views": int((inst == k).sum()), "flip_symmetric": bool(flips[k])}
         for k in range(len(names)) if (inst == k).any()}
     out.update({
         "category": cfg.category.name,
         "n_test_views": int(n),
         "fit_failures": int(failures),
-        "test_instances": data_manifest["instances"],
+        "test_instances": names,
+        "flip_symmetric_instances": [name for name, f in zip(names, flips) if f],
         "infer_ms_median": float(np.median(ms)) if ms else None,
         "checkpoint": str(cfg.checkpoint),
         "data_dir": str(cfg.data_dir),

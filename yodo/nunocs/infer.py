@@ -12,6 +12,12 @@
    Since NUNOCS is p_box = (u - 0.5) * extents, the box extents are c * s (metres) and
    camera_T_nunocs = [R | t]. The net's input normalisation (centre, radius) never enters the
    fit, so there is nothing to undo.
+4. With ``consistent_axis`` (the default), z is decoded again without its sign, from the bins of z
+   and 1 - z added together; each point takes the side of the fitted box's mid-plane it lies on,
+   and the fit is redone (CONSISTENT_AXIS_REFITS times). Where a view does not show which end is
+   up the z bins have two modes, u and 1 - u, and points decoded one by one mix them, which tilts
+   the axis. The last fit is then kept or turned over, whichever the net's z output agrees with
+   more: one decision for the whole cloud instead of one per point.
 
 Only ever gets a segmented point cloud: no simulator import here (tests/test_import_boundary.py).
 """
@@ -29,9 +35,10 @@ import torch
 from yodo.errors import ArtifactError, YodoError
 from yodo.geometry.similarity import DegenerateFitError, umeyama
 from yodo.nunocs.configuration_nunocs import NunocsConfig, nunocs_from_dict
-from yodo.nunocs.model import NunocsNet
+from yodo.nunocs.model import NunocsNet, decode_bins
 
 RULE = "train_nunocs"
+CONSISTENT_AXIS_REFITS = 3  # on battery test views the axis settles after two
 
 
 class NunocsInputError(YodoError):
@@ -117,6 +124,25 @@ def _clean(cloud, cfg: NunocsConfig) -> tuple[np.ndarray, np.ndarray]:
     return pts[idx], idx
 
 
+def _fold_z(out: dict[str, torch.Tensor], cfg: NunocsConfig):
+    """The net's z output read without its sign: (|z - 0.5| per point (N,), and ``agreement(z)``,
+    how well the output agrees with per-point z values (the log-likelihood of their bins; the
+    negative L1 distance for regression))."""
+    if "coords" in out:
+        z_net = out["coords"][0, :, 2].double().clamp(0.0, 1.0).cpu().numpy()
+        return np.abs(z_net - 0.5), lambda z: -float(np.abs(z_net - z).sum())
+    logp = torch.log_softmax(out["logits"][0, :, 2].double(), dim=-1).cpu()  # (N, bins)
+    nb = logp.shape[-1]
+    upper = nb // 2
+    # p(|z - 0.5| = d) adds the two bins mirrored about the centre; decoded over the upper half,
+    # its bin j has the centre (upper + j + 0.5) / nb in z.
+    folded = torch.logaddexp(logp, logp.flip(-1))[:, upper:]
+    half, _ = decode_bins(folded[None, :, None, :], cfg.decode, cfg.decode_window)
+    d = half[0, :, 0].numpy() * (nb - upper) / nb + upper / nb - 0.5
+    rows = np.arange(len(d))
+    return d, lambda z: float(logp.numpy()[rows, np.clip((z * nb).astype(np.int64), 0, nb - 1)].sum())
+
+
 @torch.no_grad()
 def predict(model: NunocsModel, cloud) -> NunocsPose:
     """The 9D pose and per-point NUNOCS of one segmented cloud (camera frame, metres, any size)."""
@@ -133,11 +159,25 @@ def predict(model: NunocsModel, cloud) -> NunocsPose:
     conf = conf[0].double().cpu().numpy()
     if not (np.isfinite(u).all() and np.isfinite(s).all() and (s > 0).all()):
         raise NunocsFitError("NUNOCS net produced non-finite coordinates or scales")
+
+    def fit(u: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        try:
+            return umeyama(s * (u - 0.5), pts, with_scale=True, scale_mode=cfg.fit_scale)
+        except DegenerateFitError as e:
+            raise NunocsFitError(f"NUNOCS pose fit failed: {e}") from e
+
+    c, rot, t = fit(u)
+    if cfg.consistent_axis:
+        d, agreement = _fold_z(out, cfg)
+        for _ in range(CONSISTENT_AXIS_REFITS):
+            above = ((pts - t) @ rot)[:, 2] >= 0  # the point's side of the fitted box's mid-plane
+            u[:, 2] = 0.5 + np.where(above, d, -d)
+            c, rot, t = fit(u)
+        if agreement(1.0 - u[:, 2]) > agreement(u[:, 2]):
+            # The same fit turned over (a half turn about the box's x axis).
+            u = np.c_[u[:, 0], 1.0 - u[:, 1], 1.0 - u[:, 2]]
+            rot = rot @ np.diag([1.0, -1.0, -1.0])
     src = s * (u - 0.5)
-    try:
-        c, rot, t = umeyama(src, pts, with_scale=True, scale_mode=cfg.fit_scale)
-    except DegenerateFitError as e:
-        raise NunocsFitError(f"NUNOCS pose fit failed: {e}") from e
     resid = pts - (c * src @ rot.T + t)
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = rot, t

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from yodo.assets.symmetry import load_flips
 from yodo.errors import ConfigError
 from yodo.io import atomic_write_bytes, atomic_write_json
 from yodo.nunocs.configuration_nunocs import NunocsConfig, TrainNunocsConfig
@@ -71,12 +72,21 @@ def _to(x: np.ndarray, device) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32)).to(device)
 
 
+def batch_flips(batch: dict, flip_of_instance: torch.Tensor | None, device) -> torch.Tensor | None:
+    """(B,) bool: whether each sample's instance is flip-symmetric; None when no instance is."""
+    if flip_of_instance is None:
+        return None
+    return flip_of_instance[torch.from_numpy(np.asarray(batch["instance"], dtype=np.int64))].to(device)
+
+
 def train_step(model: NunocsNet, opt: torch.optim.Optimizer, batch: dict, rots: torch.Tensor,
-               cfg: NunocsConfig, rng: np.random.Generator, device) -> dict[str, float]:
+               cfg: NunocsConfig, rng: np.random.Generator, device,
+               flip_of_instance: torch.Tensor | None = None) -> dict[str, float]:
     pts, _ = augment(batch["points"], batch["camera_T_nunocs"], rng, cfg.augment_rotation_deg,
                      cfg.augment_translation_m)
     out = model(_to(pts, device))
-    parts = nunocs_loss(out, _to(batch["nunocs"], device), _to(batch["scale"], device), rots, cfg)
+    parts = nunocs_loss(out, _to(batch["nunocs"], device), _to(batch["scale"], device), rots, cfg,
+                        batch_flips(batch, flip_of_instance, device))
     opt.zero_grad(set_to_none=True)
     parts["loss"].backward()
     opt.step()
@@ -126,7 +136,7 @@ def seed_everything(seed: int) -> np.random.Generator:
 
 @torch.no_grad()
 def evaluate(model: NunocsNet, ds: NunocsDataset, ids: np.ndarray, rots: torch.Tensor, cfg: NunocsConfig,
-             device) -> dict[str, float] | None:
+             device, flip_of_instance: torch.Tensor | None = None) -> dict[str, float] | None:
     if len(ids) == 0:
         return None
     model.eval()
@@ -134,7 +144,8 @@ def evaluate(model: NunocsNet, ds: NunocsDataset, ids: np.ndarray, rots: torch.T
     n = 0
     for batch in ds.iter_batches(ids, cfg.batch_size, None, cfg.points, window=cfg.shuffle_window):
         out = model(_to(batch["points"], device))
-        parts = nunocs_loss(out, _to(batch["nunocs"], device), _to(batch["scale"], device), rots, cfg)
+        parts = nunocs_loss(out, _to(batch["nunocs"], device), _to(batch["scale"], device), rots, cfg,
+                            batch_flips(batch, flip_of_instance, device))
         b = len(batch["ids"])
         for k in tot:
             tot[k] += float(parts[k]) * b
@@ -180,9 +191,12 @@ def train(cfg: TrainNunocsConfig, *, console=None) -> dict:
     model = NunocsNet(n).to(device)
     opt = make_optimizer(model, n)
     rots = symmetry_rotations(ds.symmetry, n.symmetric_loss).to(device)
+    flips = load_flips(cfg.assets_dir, ds.instances)
+    flip_of_instance = torch.from_numpy(flips)
     console.print(f"train-nunocs {cfg.category.name}: profile={n.profile} head={n.head} "
                   f"params={count_parameters(model)} samples={len(train_ids)}+{len(val_ids)} val "
-                  f"points={n.points} epochs={n.epochs} |Q|={rots.shape[0]} device={device}")
+                  f"points={n.points} epochs={n.epochs} |Q|={rots.shape[0]} "
+                  f"(x2 for {int(flips.sum())} of {len(flips)} flip-symmetric instances) device={device}")
     epochs_log = []
     steps_per_epoch = math.ceil(len(train_ids) / n.batch_size)
     t_start = time.perf_counter()
@@ -201,7 +215,7 @@ def train(cfg: TrainNunocsConfig, *, console=None) -> dict:
             t0 = time.perf_counter()
             for batch in ds.iter_batches(train_ids, n.batch_size, rng, n.points, window=n.shuffle_window,
                                          min_batch=min_batch):
-                parts = train_step(model, opt, batch, rots, n, rng, device)
+                parts = train_step(model, opt, batch, rots, n, rng, device, flip_of_instance)
                 b = len(batch["ids"])
                 for k in tot:
                     tot[k] += parts[k] * b
@@ -212,7 +226,7 @@ def train(cfg: TrainNunocsConfig, *, console=None) -> dict:
                 raise ConfigError("nunocs.lr", f"training diverged at epoch {epoch + 1} (non-finite loss)")
             rec = {"epoch": epoch + 1, "lr": lr, **{k: v / max(seen, 1) for k, v in tot.items()},
                    "samples": seen, "seconds": round(dt, 3), "samples_per_s": round(seen / max(dt, 1e-9), 2)}
-            val = evaluate(model, ds, val_ids, rots, n, device)
+            val = evaluate(model, ds, val_ids, rots, n, device, flip_of_instance)
             if val:
                 rec.update({f"val_{k}": v for k, v in val.items()})
             epochs_log.append(rec)
@@ -223,7 +237,7 @@ def train(cfg: TrainNunocsConfig, *, console=None) -> dict:
         batches = itertools.islice(ds.iter_batches(train_ids, n.batch_size, rng, n.points, window=n.shuffle_window,
                                                    min_batch=min_batch), n.bn_recalibration_batches)
         used = recalibrate_batchnorm(model, batches, n, rng, device)
-        val = evaluate(model, ds, val_ids, rots, n, device)
+        val = evaluate(model, ds, val_ids, rots, n, device, flip_of_instance)
         if used and val:
             epochs_log[-1].update({f"val_{k}_recalibrated": v for k, v in val.items()})
             console.print(f"BatchNorm stats recalibrated on {used} batches: val {val['loss']:.4f}")
@@ -233,7 +247,7 @@ def train(cfg: TrainNunocsConfig, *, console=None) -> dict:
            "data_dir": str(cfg.data_dir), "samples_available": ds.available, "samples_train": int(len(train_ids)),
            "samples_val": int(len(val_ids)), "parameters": count_parameters(model), "device": str(device),
            "seconds": round(total_s, 2), "config": dataclasses.asdict(n), "symmetry": ds.symmetry,
-           "epochs": epochs_log}
+           "flip_symmetric_instances": [name for name, f in zip(ds.instances, flips) if f], "epochs": epochs_log}
     extra = {"seed": cfg.seed, "epochs_trained": n.epochs,
              "final_loss": epochs_log[-1]["loss"] if epochs_log else None}
     atomic_write_bytes(out_dir / "model.pt", checkpoint_bytes(model.cpu(), n, cfg.category.name, ds.symmetry, extra))
@@ -262,15 +276,17 @@ def measure_throughput(cfg: NunocsConfig | TrainNunocsConfig, seconds: float = 1
         opt = make_optimizer(model, n)
         rots = symmetry_rotations({"type": "rotation_z", "axis": [0, 0, 1], "step_deg": 5.0, "order": 72},
                                   n.symmetric_loss).to(device)
+        flip_of_instance = torch.ones(1, dtype=torch.bool)  # the costlier case: every cloud flip-symmetric
         b, p = max(n.batch_size, 2), n.points
         batch = {"points": (rng.normal(size=(b, p, 3)) * 0.03 + [0, 0, 0.6]).astype(np.float32),
                  "nunocs": rng.uniform(size=(b, p, 3)).astype(np.float32),
                  "scale": np.c_[np.ones(b), rng.uniform(0.2, 2, size=(b, 2))].astype(np.float32),
-                 "camera_T_nunocs": np.repeat(np.eye(4, dtype=np.float32)[None], b, 0)}
-        train_step(model, opt, batch, rots, n, rng, device)
+                 "camera_T_nunocs": np.repeat(np.eye(4, dtype=np.float32)[None], b, 0),
+                 "instance": np.zeros(b, dtype=np.int32)}
+        train_step(model, opt, batch, rots, n, rng, device, flip_of_instance)
         steps, t0 = 0, time.perf_counter()
         while steps < 2 or time.perf_counter() - t0 < seconds:
-            train_step(model, opt, batch, rots, n, rng, device)
+            train_step(model, opt, batch, rots, n, rng, device, flip_of_instance)
             steps += 1
         if device.type == "cuda":
             torch.cuda.synchronize()
