@@ -49,6 +49,8 @@ def test_training_data_uses_only_training_instances(gear_data, built_assets):
     _, assets = built_assets["gear"]
     train = {i["name"] for i in assets["instances"] if i["split"] == "train"}
     assert set(manifest["instances"]) == train
+    # the category's rotations only: whether an instance also has the flip stays with the assets
+    assert manifest["symmetry"] == {"type": "rotation_z", "axis": [0.0, 0.0, 1.0], "step_deg": 5.0, "order": 72}
 
 
 def test_seeded_generation_is_deterministic_across_worker_counts(gear_data):
