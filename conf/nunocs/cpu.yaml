@@ -1,17 +1,19 @@
 # The default: sized for a 2-core CPU machine shared with other jobs, training <= ~20 min per
-# category. Narrower than the paper's net (~0.1 M parameters) and 256 points per cloud; measured
-# 120-230 training samples/s on one thread while other jobs ran, so 8000 samples x 16 epochs
-# ~ 10-18 min (a 20-epoch run on 8000 datagen gear samples took
-# ~21 min under heavy load). One torch thread: on a loaded 2-core machine two threads measured 5x
-# slower (OpenMP spin-waits); idle, two threads gave ~1.25x, so nunocs.num_threads=2 is an option.
+# category. Narrower than the paper's net (~0.1 M parameters) and 512 points per cloud: a cell's
+# terminal nub, the only sign of which end is up, covers 1-3 % of a view's points, and at 256
+# points the battery net turned the axis over on 47 % of the test views (43 % at 512; medians
+# 7.5 and 6.1 deg). 512 points ran at ~76 training samples/s on one idle thread (~50 under load),
+# so 8000 samples x 10 epochs take ~18 min idle (27 min under a load of 5).
+# One torch thread: on a loaded 2-core machine two threads measured 5x slower (OpenMP
+# spin-waits); idle, two threads gave ~1.25x, so nunocs.num_threads=2 is an option.
 profile: cpu
 point_widths: [32, 64, 256]
 head_widths: [128, 64]
 scale_widths: [64, 32]
-points: 256
+points: 512
 num_samples: 8000
 val_fraction: 0.02
-epochs: 16
+epochs: 10
 batch_size: 50
 device: cpu
 num_threads: 1

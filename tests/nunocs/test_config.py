@@ -16,6 +16,7 @@ def test_profiles_compose():
     cfg = compose_train()
     assert cfg.nunocs.profile == "cpu" and cfg.nunocs.device == "cpu" and cfg.category.name == "gear"
     assert cfg.data_dir == "results/nunocs/gear/data_train" and cfg.out_dir == "results/nunocs/gear"
+    assert cfg.assets_dir == "results/assets/gear" and cfg.nunocs.points == 512
     smoke = compose_train("category=battery", "nunocs=smoke")
     assert smoke.nunocs.epochs <= 3 and smoke.out_dir == "results/nunocs/battery"
     for o in ("nunocs.head=regression", "nunocs.symmetric_loss=false"):

@@ -66,8 +66,8 @@ class NunocsConfig:
     decode: str = "window"  # bins -> P_C: "argmax" | "expectation" | "window" (expectation near argmax)
     decode_window: int = 3  # half-width in bins of the "window" decode
     # Inference subsamples larger clouds to this many points (deterministic); 0 = `points`, the
-    # training size: on datagen gear views the cpu-profile net gave a median axis error of 5.1 deg
-    # at 256 points (its training size) and 7.3 deg at all 1024.
+    # training size: on datagen gear views a 256-point cpu-profile net gave a median axis error of
+    # 5.1 deg at 256 points and 7.3 deg at all 1024.
     max_points: int = 0
     min_points: int = 10  # fewer finite points than this -> NunocsInputError
     # The 7D fit's scale: "umeyama" (least squares, the paper) or "symmetric" (Horn's
