@@ -102,7 +102,6 @@ def prism_mesh(vertices: np.ndarray) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices=vertices, faces=np.vstack([bottom, top, sides]), process=False)
 
 
-
 # A solid counts as flip-symmetric when no part of the difference between it and its flipped copy
 # is thicker than this, in z and across: twice the 0.02 mm to which gear profiles are simplified
 # (a mirrored simplified ring lies within 0.04 mm of the ring), with margin, and far below a real

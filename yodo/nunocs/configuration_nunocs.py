@@ -76,7 +76,7 @@ class NunocsConfig:
     # extents came out x0.79 with "umeyama" and x1.01 with "symmetric".
     fit_scale: str = "symmetric"
     # One up/down decision per cloud instead of one per point (infer.py, step 4). On the battery
-    # test views of the cpu-profile net the median axis error, sign ignored, fell from 10.2 to
+    # test views of a 256-point cpu-profile net the median axis error, sign ignored, fell from 10.2 to
     # 2.5 deg (gear: 3.8 to 2.6).
     consistent_axis: bool = True
 
