@@ -7,7 +7,8 @@ the box centre, i.e. about (0.5, 0.5) in normalised x, y, and, per sample, for a
 flip-symmetric (its assets manifest entry, ``symmetry.flip``), those rotations composed with the
 half turn about x. A rotation changes only the x, y labels, so the log-softmax is computed once and
 gathered at the K rotated label bins in one vectorised ``gather``; the z term is shared by all K.
-For ``head="regression"`` the same min over Q is taken of an L1 / L2 coordinate loss. L_s = ||s - s_bar||_2 with s = (1, alpha, beta).
+For ``head="regression"`` the same min over Q is taken of an L1 / L2 coordinate loss.
+L_s = ||s - s_bar||_2 with s = (1, alpha, beta).
 """
 
 from __future__ import annotations
