@@ -16,6 +16,7 @@ def test_profiles_compose():
     cfg = compose_train()
     assert cfg.nunocs.profile == "cpu" and cfg.nunocs.device == "cpu" and cfg.category.name == "gear"
     assert cfg.data_dir == "results/nunocs/gear/data_train" and cfg.out_dir == "results/nunocs/gear"
+    assert cfg.assets_dir == "results/assets/gear" and cfg.nunocs.points == 512
     smoke = compose_train("category=battery", "nunocs=smoke")
     assert smoke.nunocs.epochs <= 3 and smoke.out_dir == "results/nunocs/battery"
     for o in ("nunocs.head=regression", "nunocs.symmetric_loss=false"):
@@ -45,7 +46,7 @@ def test_cli_trains_a_smoke_model(tmp_path):
 
     data = synth.write_dataset(tmp_path / "data", 30, 15, n_points=64)
     out = tmp_path / "out"
-    r = run_yodo("train-nunocs", "category=gear", "nunocs=smoke", f"data_dir={data}", f"out_dir={out}",
+    r = run_yodo("train-nunocs", "category=gear", "nunocs=smoke", f"data_dir={data}", f"assets_dir={data / 'assets'}", f"out_dir={out}",
                  "nunocs.epochs=1", "nunocs.num_threads=1", f"hydra.run.dir={out}/.hydra_run")
     assert r.returncode == 0, r.stderr
     assert (out / "model.pt").is_file() and (out / "train_log.json").is_file()
