@@ -32,7 +32,7 @@ from yodo.robot.cell_urdf import (ARM_JOINTS, COMPLIANCE_JOINTS, FINGER_JOINTS, 
                                   GripperSpec, cell_robot_urdf, kuka_iiwa_urdf)
 
 # LBR iiwa 14 R820 datasheet joint speeds (deg/s 85, 85, 100, 75, 130, 135, 135); the
-# pybullet URDF's velocity="10" is a placeholder.
+# pybullet URDF's velocity="10" is not the robot's.
 IIWA14_MAX_VELOCITY_RAD_S = np.radians([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0])
 # KUKA publishes no acceleration limits; this is a conservative value for smooth, PD-tracked
 # position control in simulation, not a hardware figure.
