@@ -81,9 +81,8 @@ def test_smoke_dag_runs_end_to_end(workdir):
     rows = {(r["task"], r["tolerance_mm"]): r for r in summary["rows"]}
     assert summary["oracle"] is True and len(rows) == 5
     for key in (("gear_insertion", 0.1), ("gear_insertion", 0.5), ("gear_insertion", 5.0),
-                ("battery_standing", None)):
+                ("battery_standing", None), ("battery_assembly", None)):
         assert rows[key]["episodes"] == 1 and rows[key]["success_rate"] == 1.0, rows[key]
-    assert ("battery_assembly", None) in rows
     assert (results / "logs" / "oracle" / "summary.log").exists()
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr

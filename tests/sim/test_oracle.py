@@ -7,7 +7,6 @@ import pytest
 from yodo.errors import YodoError
 from yodo.sim.oracle import Oracle, OracleConfig
 from yodo.sim.oracle_stage import make_env
-from yodo.sim.tasks.base import FAILURE_REASONS
 
 
 @pytest.fixture(scope="module")
@@ -18,24 +17,17 @@ def assets_dir(built_assets, tmp_path_factory):
     return str(root)
 
 
-@pytest.mark.parametrize("task,options", [
-    ("gear_insertion", dict(instance="gear3", clearance_mm=0.1)),
-    ("battery_standing", dict(instance="battery4")),
+@pytest.mark.parametrize("task,options,seed", [
+    ("gear_insertion", dict(instance="gear3", clearance_mm=0.1), 11),
+    ("battery_standing", dict(instance="battery4"), 11),
+    ("battery_assembly", dict(instance="battery5"), 3),
 ])
-def test_oracle_solves_one_episode(assets_dir, task, options):
+def test_oracle_solves_one_episode(assets_dir, task, options, seed):
     env = make_env(task, assets_dir=assets_dir)
-    env.reset(seed=11, options=options)
-    result = Oracle(env, OracleConfig(seed=11)).run()
+    env.reset(seed=seed, options=options)
+    result = Oracle(env, OracleConfig(seed=seed)).run()
     assert result["success"], result
     assert result["sim_s"] > 5 and result["plan_s"]
-    env.close()
-
-
-def test_battery_assembly_episode_ends_with_a_verdict(assets_dir):
-    env = make_env("battery_assembly", assets_dir=assets_dir)
-    env.reset(seed=3, options=dict(instance="battery5"))
-    result = Oracle(env, OracleConfig(seed=3)).run()
-    assert result["success"] or result["failure_reason"] in FAILURE_REASONS, result
     env.close()
 
 

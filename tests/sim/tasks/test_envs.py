@@ -103,6 +103,19 @@ def test_battery_in_the_receptacle_succeeds_unless_the_spring_is_bent_sideways(m
     assert env.verdict() == (False, "spring_sideways")
 
 
+def test_a_cell_lying_on_the_walls_is_outside(make_env):
+    env = make_env("YODO-BatteryAssembly-v1")
+    env.reset(seed=0, options=dict(instance="battery5"))
+    on_walls = seat_battery(env)
+    on_walls[2, 3] += env.episode.receptacle["params"]["wall_height_mm"] * MM
+    place(env, on_walls)
+    assert env.verdict() == (False, "outside")
+    past_far_wall = seat_battery(env)
+    past_far_wall[0, 3] += 2 * MM
+    place(env, past_far_wall)
+    assert env.verdict() == (False, "outside")
+
+
 def _along_spring(env, length: float, lateral: float = 0.0) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = np.asarray(env.spring["anchor_m"]) + [length, lateral, 0.0]

@@ -30,7 +30,7 @@ from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
 from yodo.observation import Observation
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
-from yodo.sim.actors import build_actor
+from yodo.sim.actors import build_actor, load_part_vertices
 from yodo.sim.camera import CameraConfig
 from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
                            cell_physics)
@@ -141,6 +141,7 @@ class YodoTaskEnv(BaseEnv):
         self.object_actor = build_actor(scene, self._root, instance, name="object")
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
+        self._hull_points = None
         self._load_task_extras(scene)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -284,6 +285,13 @@ class YodoTaskEnv(BaseEnv):
             out.append(dict(name="obstacle", kind="box", world_T=pose_matrix(self._obstacle),
                             size=np.array(self.task.obstacle_size_m)))
         return out
+
+    def object_hull_points(self) -> np.ndarray:
+        """Vertices of the object's collision parts in its own frame (for exact extents)."""
+        if self._hull_points is None:
+            self._hull_points = np.concatenate(
+                [load_part_vertices(self._root / rel) for rel in self.episode.instance["collision"]])
+        return self._hull_points
 
     def object_mesh(self) -> trimesh.Trimesh:
         """The object's render mesh in its own frame (ground truth: oracle and scoring only)."""

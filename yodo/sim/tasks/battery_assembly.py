@@ -51,15 +51,21 @@ def spring_state(tray_T_plate: np.ndarray, spring: dict) -> dict:
 
 
 def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: dict,
-                             spring: dict) -> tuple[bool, str]:
+                             spring: dict, points: np.ndarray | None = None) -> tuple[bool, str]:
+    """points: the cell's collision-hull vertices in its own frame. Without them its bounding
+    box stands in, which overstates a tilted cell's reach (the box has corners where the
+    cylinder and its narrow nub have none)."""
     p = tray["params"]
     half_l, half_w = p["inner_length_mm"] / 2 * MM, p["inner_width_mm"] / 2 * MM
     floor = p["floor_thickness_mm"] * MM
-    c = corners_in(tray_T_battery, battery["bounds_m"])
-    # The box corners of a cylinder stick out of it; shrink their lateral test by that overshoot.
     r = battery["extents_m"][0] / 2
-    slack = r * (np.sqrt(2) - 1) + INSIDE_TOLERANCE_M
-    centre = c.mean(axis=0)
+    centre = corners_in(tray_T_battery, battery["bounds_m"]).mean(axis=0)
+    if points is None:
+        c = corners_in(tray_T_battery, battery["bounds_m"])
+        slack = r * (np.sqrt(2) - 1) + INSIDE_TOLERANCE_M  # a box corner sticks out sideways
+    else:
+        c = points @ tray_T_battery[:3, :3].T + tray_T_battery[:3, 3]
+        slack = INSIDE_TOLERANCE_M
     if centre[2] < 0 or np.abs(centre[:2]).max() > max(half_l, half_w) + 0.02:
         return False, "dropped"
     if axis_angle_deg(tray_T_battery[:3, 2], [1, 0, 0], unsigned=True) > TILT_LIMIT_DEG:
@@ -146,4 +152,4 @@ class BatteryAssemblyEnv(YodoTaskEnv):
     def state_verdict(self) -> tuple[bool, str]:
         return battery_assembly_verdict(self.object_in_receptacle_frame(),
                                         self.episode.instance, self.episode.receptacle,
-                                        self.spring_state())
+                                        self.spring_state(), self.object_hull_points())
