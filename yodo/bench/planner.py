@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from yodo.bench.options import parse
+from yodo.planning.motion import pose
 from yodo.planning.rrt import PlannerConfig, path_states, plan
 from yodo.planning.trajectory import time_parameterize
 from yodo.robot.collision import CollisionChecker, Obstacle
@@ -37,12 +38,6 @@ TCP_X, TCP_ABS_Y, TCP_Z = (-0.05, 0.25), (0.12, 0.3), (0.08, 0.3)
 READY = np.array([0.0, 0.7, 0.0, -1.6, 0.0, 0.85, 0.0])  # elbow up, gripper down, over the table
 
 
-def _translation(xyz) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 3] = xyz
-    return T
-
-
 def _parse(args: list[str]) -> tuple[dict, PlannerConfig]:
     planner_defaults = {f.name: getattr(PlannerConfig(), f.name)
                         for f in dataclasses.fields(PlannerConfig) if f.name != "seed"}
@@ -55,9 +50,9 @@ def _parse(args: list[str]) -> tuple[dict, PlannerConfig]:
 
 def scene(margin_m: float = 0.01) -> CollisionChecker:
     """The bench's arm, table and wall."""
-    arm = ArmModel(world_T_base=_translation(ROBOT_BASE))
-    table = Obstacle.box("table", TABLE_EXTENTS, _translation((0.0, 0.0, -TABLE_EXTENTS[2] / 2)))
-    wall = Obstacle.box("wall", WALL_EXTENTS, _translation(WALL_CENTRE))
+    arm = ArmModel(world_T_base=pose(np.eye(3), ROBOT_BASE))
+    table = Obstacle.box("table", TABLE_EXTENTS, pose(np.eye(3), (0.0, 0.0, -TABLE_EXTENTS[2] / 2)))
+    wall = Obstacle.box("wall", WALL_EXTENTS, pose(np.eye(3), WALL_CENTRE))
     return CollisionChecker(arm, [table, wall], margin_m=margin_m)
 
 

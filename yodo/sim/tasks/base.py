@@ -24,14 +24,16 @@ import numpy as np
 import sapien
 import torch
 import trimesh
+from scipy.spatial.transform import Rotation
 from mani_skill.envs.sapien_env import BaseEnv
 
 from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
 from yodo.observation import Observation
+from yodo.planning.motion import pose
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
 from yodo.sim.actors import build_actor, load_part_vertices
-from yodo.sim.camera import CameraConfig
+from yodo.sim.camera import CameraConfig, sapien_pose_matrix
 from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
                            cell_physics)
 
@@ -71,18 +73,10 @@ def load_manifest(assets_dir: str | Path, category: str) -> tuple[Path, dict]:
     return root, read_json(root / "manifest.json", produced_by="assets")
 
 
-def pose_matrix(entity) -> np.ndarray:
-    return entity.pose.to_transformation_matrix()
-
-
 def yaw_pose(x: float, y: float, z: float, yaw: float, base_rotation=None) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    if base_rotation is not None:
-        T[:3, :3] = T[:3, :3] @ base_rotation
-    T[:3, 3] = (x, y, z)
-    return T
+    """A pose at (x, y, z) turned by yaw about z, after base_rotation (if any)."""
+    R = Rotation.from_euler("z", yaw).as_matrix()
+    return pose(R if base_rotation is None else R @ base_rotation, (x, y, z))
 
 
 def to_sapien_pose(T: np.ndarray) -> sapien.Pose:
@@ -210,11 +204,11 @@ class YodoTaskEnv(BaseEnv):
 
     @property
     def object_pose(self) -> np.ndarray:
-        return pose_matrix(self.object_actor)
+        return sapien_pose_matrix(self.object_actor)
 
     @property
     def receptacle_pose(self) -> np.ndarray:
-        return pose_matrix(self.receptacle_actor)
+        return sapien_pose_matrix(self.receptacle_actor)
 
     def object_in_receptacle_frame(self) -> np.ndarray:
         return np.linalg.inv(self.receptacle_pose) @ self.object_pose
@@ -245,14 +239,14 @@ class YodoTaskEnv(BaseEnv):
         camera.set_camera_pose(self.task.cell.world_T_camera)
         sx, sy, sz = self.task.cell.table_size_m
         camera.add_actor("table", trimesh.creation.box((sx, sy, sz)), static=True)
-        camera.set_pose("table", pose_matrix(self._table))
+        camera.set_pose("table", sapien_pose_matrix(self._table))
         rec = self._root / self.episode.receptacle["mesh"]
         camera.add_actor("receptacle", trimesh.load(rec, force="mesh"), static=True)
         camera.set_pose("receptacle", self.receptacle_pose)
         if self._obstacle is not None:
             camera.add_actor("obstacle", trimesh.creation.box(self.task.obstacle_size_m),
                              static=True)
-            camera.set_pose("obstacle", pose_matrix(self._obstacle))
+            camera.set_pose("obstacle", sapien_pose_matrix(self._obstacle))
         camera.add_actor("object", self.object_mesh())
         robot = RobotModel(self.agent.urdf_path, geometry="collision")
         for k, link in enumerate(robot.links):
@@ -275,14 +269,14 @@ class YodoTaskEnv(BaseEnv):
         Each entry: {"name", "kind": "box" | "mesh", "world_T": 4x4, "size" | "mesh"}.
         """
         cell = self.task.cell
-        out = [dict(name="table", kind="box", world_T=pose_matrix(self._table),
+        out = [dict(name="table", kind="box", world_T=sapien_pose_matrix(self._table),
                     size=np.array(cell.table_size_m))]
         hulls = [trimesh.load(self._root / rel, force="mesh", process=False).convex_hull
                  for rel in self.episode.receptacle["collision"]]
         out.append(dict(name="receptacle", kind="mesh", world_T=self.receptacle_pose,
                         mesh=trimesh.util.concatenate(hulls)))
         if self._obstacle is not None:
-            out.append(dict(name="obstacle", kind="box", world_T=pose_matrix(self._obstacle),
+            out.append(dict(name="obstacle", kind="box", world_T=sapien_pose_matrix(self._obstacle),
                             size=np.array(self.task.obstacle_size_m)))
         return out
 

@@ -19,7 +19,8 @@ import numpy as np
 import sapien
 from mani_skill.utils.registration import register_env
 
-from yodo.sim.tasks.base import YodoTaskEnv, pose_matrix, to_sapien_pose
+from yodo.sim.camera import sapien_pose_matrix
+from yodo.sim.tasks.base import YodoTaskEnv, to_sapien_pose
 from yodo.sim.tasks.battery_standing import on_its_side
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
 
@@ -146,7 +147,7 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         self._spring_drive = drive
 
     def spring_state(self) -> dict:
-        tray_T_plate = np.linalg.inv(self.receptacle_pose) @ pose_matrix(self.spring_plate)
+        tray_T_plate = np.linalg.inv(self.receptacle_pose) @ sapien_pose_matrix(self.spring_plate)
         return spring_state(tray_T_plate, self.spring)
 
     def state_verdict(self) -> tuple[bool, str]:
