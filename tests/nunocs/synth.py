@@ -43,13 +43,35 @@ def annulus_surface(rng, R, r, h, n):
     return pts, nrm
 
 
-def sample(rng: np.random.Generator, n_points: int = 256, *, dims=None, tilt_deg: float = 60.0):
-    """One sample dict in the shard format (no mask)."""
+def add_hub(rng, pts, nrm, r, R, h, hub_h):
+    """A hub on the +z face, a ring from the bore out to halfway to the rim, ``hub_h`` high: the
+    annulus then has an up. Returns the points, normals and the z of the new box centre."""
+    n = len(pts) // 4
+    rh = r + 0.5 * (R - r)
+    th = rng.uniform(0, 2 * np.pi, n)
+    c, s = np.cos(th), np.sin(th)
+    side = np.c_[rh * c, rh * s, rng.uniform(h / 2, h / 2 + hub_h, n)]
+    rad = np.sqrt(rng.uniform(r * r, rh * rh, n))
+    top = np.c_[rad * c, rad * s, np.full(n, h / 2 + hub_h)]
+    # the face under the hub is covered now
+    keep = ~((np.abs(pts[:, 2] - h / 2) < 1e-12) & (np.hypot(pts[:, 0], pts[:, 1]) < rh))
+    pts = np.r_[pts[keep], side, top]
+    nrm = np.r_[nrm[keep], np.c_[c, s, 0 * c], np.c_[0 * c, 0 * c, 1 + 0 * c]]
+    return pts, nrm, hub_h / 2
+
+
+def sample(rng: np.random.Generator, n_points: int = 256, *, dims=None, tilt_deg: float = 60.0,
+           hub: float = 0.0):
+    """One sample dict in the shard format (no mask); ``hub`` > 0: a hub that high (m) on top."""
     if dims is None:
         R = rng.uniform(0.02, 0.05)
         dims = (R, R * rng.uniform(0.2, 0.5), rng.uniform(0.008, 0.03))
     R, r, h = dims
     pts, nrm = annulus_surface(rng, R, r, h, 6 * n_points)
+    zc = 0.0
+    if hub > 0:
+        pts, nrm, zc = add_hub(rng, pts, nrm, r, R, h, hub)
+        pts = pts - [0.0, 0.0, zc]  # the object frame is the box centre
     # orientation: spin about z, then tilt the axis towards the camera (objects on a table seen
     # obliquely), so the top face and the outer wall are visible
     spin = rng.uniform(0, 2 * np.pi)
@@ -64,7 +86,7 @@ def sample(rng: np.random.Generator, n_points: int = 256, *, dims=None, tilt_deg
     vis = np.einsum("ij,ij->i", n_cam, p_cam) < 0
     idx = np.nonzero(vis)[0]
     pick = rng.choice(idx, n_points, replace=len(idx) < n_points)
-    extents = np.array([2 * R, 2 * R, h])
+    extents = np.array([2 * R, 2 * R, h + hub])
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = rot, t
     return {"points": p_cam[pick].astype(np.float32),
@@ -84,14 +106,14 @@ def batch(rng, n: int, n_points: int = 256, **kw) -> dict[str, np.ndarray]:
 
 
 def write_dataset(root: Path, n_samples: int, per_shard: int, n_points: int = 256, seed: int = 0,
-                  category: str = "gear", symmetry=SYMMETRY) -> Path:
+                  category: str = "gear", symmetry=SYMMETRY, hub: float = 0.0) -> Path:
     """Shards + manifest in the datagen layout under ``root``, and the assets manifest of their
-    instance under ``root / "assets"``; returns root."""
+    instance under ``root / "assets"``; returns root. ``hub`` > 0: annuli with a hub (an up)."""
     rng = np.random.default_rng(seed)
     root.mkdir(parents=True, exist_ok=True)
     shards = []
     for k, s0 in enumerate(range(0, n_samples, per_shard)):
-        arrays = batch(rng, min(per_shard, n_samples - s0), n_points)
+        arrays = batch(rng, min(per_shard, n_samples - s0), n_points, hub=hub)
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         name = f"shard_{k:05d}.npz"
@@ -101,7 +123,7 @@ def write_dataset(root: Path, n_samples: int, per_shard: int, n_points: int = 25
     manifest = {"version": 1, "category": category, "points_per_sample": n_points, "shards": shards,
                 "instances": [INSTANCE], "symmetry": symmetry}
     (root / "manifest.json").write_text(json.dumps(manifest))
-    write_assets(root / "assets", category, symmetry)
+    write_assets(root / "assets", category, symmetry, flip=hub <= 0)
     return root
 
 

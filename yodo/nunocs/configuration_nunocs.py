@@ -79,6 +79,18 @@ class NunocsConfig:
     # test views of a 256-point cpu-profile net the median axis error, sign ignored, fell from 10.2 to
     # 2.5 deg (gear: 3.8 to 2.6).
     consistent_axis: bool = True
+    # --- polarity: which end is up, a second stage on the cloud in the fitted box frame (polarity.py) ---
+    polarity: bool = True  # false: the ablation, the up/down decision of consistent_axis alone
+    polarity_widths: list[int] = field(default_factory=lambda: [64, 128, 256])
+    polarity_points: int = 1024  # points per cloud it sees (the whole datagen view)
+    polarity_end_points: int = 128  # of which it draws this many near each end of the box
+    polarity_epochs: int = 4
+    polarity_lr: float = 0.001
+    # Training boxes are the true ones with errors of the fit's size (a rotation about a random
+    # axis of U(0, deg), a shift of this RMS length, an extent error of this RMS percentage).
+    polarity_perturb_deg: float = 4.0
+    polarity_perturb_m: float = 0.003
+    polarity_perturb_extent_pct: float = 3.0
 
 
 @dataclass
@@ -138,6 +150,13 @@ def validate_nunocs(n: NunocsConfig, prefix: str = "nunocs") -> None:
     require(n.decode_window >= 1, k("decode_window"), f"must be >= 1, got {n.decode_window}")
     require(n.fit_scale in FIT_SCALES, k("fit_scale"), f"must be one of {', '.join(FIT_SCALES)}, got {n.fit_scale!r}")
     require(n.max_points == 0 or n.max_points >= 16, k("max_points"), f"must be 0 or >= 16, got {n.max_points}")
+    _positive_ints(n.polarity_widths, k("polarity_widths"))
+    require(n.polarity_points >= 16, k("polarity_points"), f"must be >= 16, got {n.polarity_points}")
+    require(n.polarity_end_points >= 8, k("polarity_end_points"), f"must be >= 8, got {n.polarity_end_points}")
+    require(n.polarity_epochs >= 1, k("polarity_epochs"), f"must be >= 1, got {n.polarity_epochs}")
+    require(n.polarity_lr > 0, k("polarity_lr"), f"must be > 0, got {n.polarity_lr}")
+    for name in ("polarity_perturb_deg", "polarity_perturb_m", "polarity_perturb_extent_pct"):
+        require(getattr(n, name) >= 0, k(name), f"must be >= 0, got {getattr(n, name)}")
     require(n.min_points >= 3, k("min_points"), f"must be >= 3 (a similarity fit needs 3), got {n.min_points}")
 
 

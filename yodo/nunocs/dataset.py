@@ -168,6 +168,16 @@ class NunocsDataset:
             out[k] = np.concatenate(parts[k])[inv]
         return out
 
+    def instance_of(self, ids: np.ndarray) -> np.ndarray:
+        """The instance index of each sample id, without stacking the clouds."""
+        ids = np.asarray(ids, dtype=np.int64)
+        shard = self.shard_of(ids)
+        out = np.zeros(len(ids), dtype=np.int64)
+        for i in np.unique(shard):
+            sel = shard == i
+            out[sel] = self.load_shard(int(i))["instance"][ids[sel] - self.offsets[i]]
+        return out
+
     def split(self, val_fraction: float) -> tuple[np.ndarray, np.ndarray]:
         """(train ids, val ids): the last ``val_fraction`` of the used samples are held out."""
         n_val = int(round(self.size * val_fraction)) if self.size > 1 else 0

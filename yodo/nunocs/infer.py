@@ -18,6 +18,9 @@
    up the z bins have two modes, u and 1 - u, and points decoded one by one mix them, which tilts
    the axis. The last fit is then kept or turned over, whichever the net's z output agrees with
    more: one decision for the whole cloud instead of one per point.
+5. With a polarity stage in the checkpoint (polarity.py; categories with an up), the up/down
+   decision is its: the whole cloud (up to ``polarity_points``) in the fitted box frame, turned
+   over where it says the box is upside down.
 
 Only ever gets a segmented point cloud: no simulator import here (tests/test_import_boundary.py).
 """
@@ -36,6 +39,7 @@ from yodo.errors import ArtifactError, YodoError
 from yodo.geometry.similarity import DegenerateFitError, umeyama
 from yodo.nunocs.configuration_nunocs import NunocsConfig, nunocs_from_dict
 from yodo.nunocs.model import NunocsNet, decode_bins
+from yodo.nunocs.polarity import PolarityNet, upside_down_probability
 
 RULE = "train_nunocs"
 CONSISTENT_AXIS_REFITS = 3  # on battery test views the axis settles after two
@@ -57,6 +61,7 @@ class NunocsModel:
     symmetry: dict
     path: Path | None = None
     meta: dict = field(default_factory=dict)
+    polarity: PolarityNet | None = None  # the up/down stage; None for a category without an up
 
 
 @dataclass
@@ -72,6 +77,9 @@ class NunocsPose:
     indices: np.ndarray  # (M,) their rows in the input cloud
     confidence: np.ndarray  # (M,) mean over axes of the max bin probability (1 for regression)
     residual_rms: float  # RMS distance (m) of the fitted model points to the observed ones
+    # The polarity stage's P(the box as fitted was upside down), before it turned it over where
+    # that was > 0.5; None without the stage.
+    upside_down_p: float | None = None
 
     @property
     def extents(self) -> np.ndarray:
@@ -90,22 +98,33 @@ def load_model(path: str | Path, device: str = "cpu") -> NunocsModel:
         cfg = nunocs_from_dict(blob["config"])
         net = NunocsNet(cfg)
         net.load_state_dict(blob["state_dict"])
+        polarity = None
+        if blob.get("polarity_state_dict") is not None:
+            polarity = PolarityNet(list(cfg.polarity_widths))
+            polarity.load_state_dict(blob["polarity_state_dict"])
+            polarity.to(device).eval()
     except YodoError as e:
         raise ArtifactError(f"corrupt checkpoint {path}: {e} (rerun rule '{RULE}')") from e
     except Exception as e:  # unpickling / shape / key errors all mean the same thing to a user
         first = (str(e).strip().splitlines() or [""])[0]
         raise ArtifactError(f"corrupt checkpoint {path}: {type(e).__name__}: {first} (rerun rule '{RULE}')") from e
     net.to(device).eval()
-    meta = {k: v for k, v in blob.items() if k not in ("state_dict", "config")}
-    return NunocsModel(net, cfg, str(blob.get("category")), dict(blob.get("symmetry") or {}), path, meta)
+    meta = {k: v for k, v in blob.items() if k not in ("state_dict", "config", "polarity_state_dict")}
+    return NunocsModel(net, cfg, str(blob.get("category")), dict(blob.get("symmetry") or {}), path, meta, polarity)
 
 
-def as_model(net: NunocsNet, category: str = "", symmetry: dict | None = None) -> NunocsModel:
+def as_model(net: NunocsNet, category: str = "", symmetry: dict | None = None,
+             polarity: PolarityNet | None = None) -> NunocsModel:
     """Wrap an in-memory net (e.g. right after training) for ``predict``."""
-    return NunocsModel(net, net.cfg, category, symmetry or {})
+    return NunocsModel(net, net.cfg, category, symmetry or {}, polarity=polarity)
 
 
-def _clean(cloud, cfg: NunocsConfig) -> tuple[np.ndarray, np.ndarray]:
+def _turned_over(u: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The same box turned over: a half turn about its x axis, in NUNOCS and in the pose."""
+    return np.c_[u[:, 0], 1.0 - u[:, 1], 1.0 - u[:, 2]], rot @ np.diag([1.0, -1.0, -1.0])
+
+
+def _clean(cloud, cfg: NunocsConfig, limit: int = 0) -> tuple[np.ndarray, np.ndarray]:
     try:
         pts = np.asarray(cloud, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -118,7 +137,7 @@ def _clean(cloud, cfg: NunocsConfig) -> tuple[np.ndarray, np.ndarray]:
     if len(idx) < cfg.min_points:
         raise NunocsInputError(f"NUNOCS input has {len(idx)} finite points (of {len(pts)}); "
                                f"need at least {cfg.min_points}")
-    limit = cfg.max_points or cfg.points
+    limit = limit or cfg.max_points or cfg.points
     if len(idx) > limit:
         idx = np.sort(np.random.default_rng(0).choice(idx, limit, replace=False))
     return pts[idx], idx
@@ -174,15 +193,20 @@ def predict(model: NunocsModel, cloud) -> NunocsPose:
             u[:, 2] = 0.5 + np.where(above, d, -d)
             c, rot, t = fit(u)
         if agreement(1.0 - u[:, 2]) > agreement(u[:, 2]):
-            # The same fit turned over (a half turn about the box's x axis).
-            u = np.c_[u[:, 0], 1.0 - u[:, 1], 1.0 - u[:, 2]]
-            rot = rot @ np.diag([1.0, -1.0, -1.0])
+            u, rot = _turned_over(u, rot)
+    upside_down_p = None
+    if model.polarity is not None:
+        view, _ = _clean(cloud, cfg, limit=cfg.polarity_points)
+        upside_down_p = upside_down_probability(model.polarity, view, rot, t, c * s, cfg.polarity_end_points)
+        if upside_down_p > 0.5:
+            u, rot = _turned_over(u, rot)
     src = s * (u - 0.5)
     resid = pts - (c * src @ rot.T + t)
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = rot, t
     return NunocsPose(R=rot, t=t, scale=c * s, s=s, c=c, camera_T_nunocs=T, nunocs=u, points=pts, indices=idx,
-                      confidence=conf, residual_rms=float(np.sqrt((resid ** 2).sum(1).mean())))
+                      confidence=conf, residual_rms=float(np.sqrt((resid ** 2).sum(1).mean())),
+                      upside_down_p=upside_down_p)
 
 
 def benchmark(model: NunocsModel, clouds, *, warmup: int = 2, threads: int = 1) -> float:

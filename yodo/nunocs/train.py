@@ -31,6 +31,7 @@ from yodo.nunocs.configuration_nunocs import NunocsConfig, TrainNunocsConfig
 from yodo.nunocs.dataset import NunocsDataset
 from yodo.nunocs.loss import nunocs_loss, symmetry_rotations
 from yodo.nunocs.model import NunocsNet, count_parameters
+from yodo.nunocs.polarity import train_polarity
 
 CHECKPOINT_FORMAT = "yodo-nunocs"
 CHECKPOINT_VERSION = 1
@@ -241,15 +242,19 @@ def train(cfg: TrainNunocsConfig, *, console=None) -> dict:
         if used and val:
             epochs_log[-1].update({f"val_{k}_recalibrated": v for k, v in val.items()})
             console.print(f"BatchNorm stats recalibrated on {used} batches: val {val['loss']:.4f}")
+    polarity, polarity_log = train_polarity(ds, train_ids, val_ids, ~flips, n, rng, device, console)
     total_s = time.perf_counter() - t_start
     out_dir = Path(cfg.out_dir)
     log = {"version": 1, "category": cfg.category.name, "profile": n.profile, "seed": cfg.seed,
            "data_dir": str(cfg.data_dir), "samples_available": ds.available, "samples_train": int(len(train_ids)),
            "samples_val": int(len(val_ids)), "parameters": count_parameters(model), "device": str(device),
            "seconds": round(total_s, 2), "config": dataclasses.asdict(n), "symmetry": ds.symmetry,
-           "flip_symmetric_instances": [name for name, f in zip(ds.instances, flips) if f], "epochs": epochs_log}
+           "flip_symmetric_instances": [name for name, f in zip(ds.instances, flips) if f], "epochs": epochs_log,
+           "polarity": polarity_log}
     extra = {"seed": cfg.seed, "epochs_trained": n.epochs,
-             "final_loss": epochs_log[-1]["loss"] if epochs_log else None}
+             "final_loss": epochs_log[-1]["loss"] if epochs_log else None,
+             "polarity_state_dict": None if polarity is None else
+             {k: v.detach().cpu() for k, v in polarity.state_dict().items()}}
     atomic_write_bytes(out_dir / "model.pt", checkpoint_bytes(model.cpu(), n, cfg.category.name, ds.symmetry, extra))
     atomic_write_json(out_dir / "train_log.json", log)
     console.print(f"wrote {out_dir / 'model.pt'} and train_log.json ({total_s:.1f} s)")
