@@ -33,6 +33,7 @@ class Keyframe:
     raw_points: np.ndarray  # (N, 3) object frame, as estimated at insertion
     raw_normals: np.ndarray  # (N, 3)
     correction: np.ndarray  # (4, 4) A_k
+    view: object = None  # what the frame saw, kept for the pool's owner (the tracker's View)
 
     @property
     def points(self) -> np.ndarray:
@@ -57,6 +58,8 @@ class KeyframePool:
         self.edge_max_angle_deg = edge_max_angle_deg
         self.icp_distance_m = icp_distance_m
         self.min_edge_fitness = min_edge_fitness
+        self._edge_estimation = reg.TransformationEstimationPointToPlane(
+            reg.TukeyLoss(k=icp_distance_m / 3))
         self.keyframes: list[Keyframe] = []
         self._edges: list[tuple[int, int, np.ndarray, np.ndarray]] = []  # (i, j, T_ij, info)
         self._next_key = 0
@@ -81,10 +84,10 @@ class KeyframePool:
         return [self.keyframes[i] for i in order[:k]]
 
     def add(self, frame_index: int, camera_R_object: np.ndarray, points: np.ndarray,
-            normals: np.ndarray) -> np.ndarray:
+            normals: np.ndarray, view=None) -> np.ndarray:
         """Insert a keyframe; returns its correction A (identity for the first one)."""
         kf = Keyframe(self._next_key, frame_index, camera_R_object.copy(), points.copy(),
-                      normals.copy(), np.eye(4))
+                      normals.copy(), np.eye(4), view)
         self._next_key += 1
         if not self.keyframes:
             self.keyframes.append(kf)
@@ -115,8 +118,9 @@ class KeyframePool:
         init = invert(target.correction) @ source.correction
         src = o3d_cloud(source.raw_points, source.raw_normals)
         dst = o3d_cloud(target.raw_points, target.raw_normals)
-        res = reg.registration_icp(src, dst, self.icp_distance_m, init,
-                                   reg.TransformationEstimationPointToPlane(),
+        # Robust (Tukey): two views overlap only in part, and the points one sees that the
+        # other does not, matched to whatever is near, bias a least-squares fit by degrees.
+        res = reg.registration_icp(src, dst, self.icp_distance_m, init, self._edge_estimation,
                                    reg.ICPConvergenceCriteria(max_iteration=20))
         if res.fitness < self.min_edge_fitness:
             return
