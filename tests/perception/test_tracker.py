@@ -7,10 +7,10 @@ import pytest
 
 from yodo.bench.tracker import load_specs, make_sequence, pose_errors, track_sequence
 from yodo.errors import ConfigError
-from yodo.observation import Frame
+from yodo.observation import Frame, Intrinsics
 from yodo.perception.cloud import PerceptionError
-from yodo.perception.tracker import (ThreadedTracker, Tracker, TrackerConfig, TrackerError,
-                                     validate)
+from yodo.perception.tracker import (ThreadedTracker, Tracker, TrackerConfig, TrackerError, View,
+                                     in_free_space, validate)
 
 
 @pytest.fixture(scope="module")
@@ -119,6 +119,37 @@ def test_keyframes_join_by_view_angle_up_to_the_cap(carry):
     from yodo.perception.keyframes import view_angle_deg
     assert all(view_angle_deg(R[i], R[j]) >= 10.0 - 1e-6
                for i in range(len(R)) for j in range(i))
+
+
+def test_fingers_that_close_in_are_kept_out_of_the_track(carry):
+    # The fingers come down onto the gear's rim after the first frame, into space the first
+    # keyframe saw empty; the rim's gate lets their sides in.
+    spec, frames, gt, bg, oid = carry
+    foreign = {}
+    for carve in (0, TrackerConfig().carve_keyframes):
+        tr = _started(carry, carve_keyframes=carve)
+        masks = [tr.step(f).mask for f in frames[1:30]]
+        foreign[carve] = sum(int(np.count_nonzero(f.segmentation.reshape(-1)[m] != oid))
+                             for f, m in zip(frames[1:30], masks))
+    assert foreign[0] > 500
+    assert foreign[TrackerConfig().carve_keyframes] < 0.25 * foreign[0]
+
+
+def test_free_space_forgives_a_pixel_at_the_silhouette():
+    K = Intrinsics(50.0, 50.0, 20.0, 15.0, 40, 30)
+    depth = np.full((30, 40), 1.0, np.float32)
+    depth[10:20, 10:20] = 0.8  # a box in front of a wall
+    depth[0, 0] = 0.0  # a missing reading
+    pt = lambda u, v, z: np.array([[(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z]])  # noqa
+    assert in_free_space(depth, K, pt(30, 15, 0.8), 0.001)[0]  # in front of the wall
+    assert not in_free_space(depth, K, pt(15, 15, 0.8), 0.001)[0]  # on the box
+    assert in_free_space(depth, K, pt(20, 15, 0.8), 0.001)[0]  # a pixel off its edge
+    assert not in_free_space(depth, K, pt(0, 0, 0.5), 0.001)[0]  # no evidence of anything
+    view = View.of(depth, K, np.eye(4), spread_px=1)
+    assert not in_free_space(view.depth, K, pt(20, 15, 0.8), 0.001)[0]
+    assert in_free_space(view.depth, K, pt(22, 15, 0.8), 0.001)[0]
+    assert in_free_space(view.depth, K, pt(0, 0, 0.5), 0.001)[0]  # its neighbours' reading
+    assert not in_free_space(view.depth, K, pt(-5, 0, 0.5), 0.001)[0]  # outside the image
 
 
 def test_threaded_tracker_matches_synchronous(carry):

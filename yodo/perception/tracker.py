@@ -19,7 +19,9 @@ method, NUNOCS's; in tests and the bench, ground truth) and then, every frame:
    (NUNOCS gives it with the 9D pose) or, without one, the initial cloud's, padded;
 5. refines by point-to-plane ICP (Open3D, Tukey-robust, coarse to fine) of the segmented cloud
    against a model-free local model: the previous frame's cloud and the clouds of the nearest
-   keyframes, all in the object frame;
+   keyframes, all in the object frame; then drops the points that lie, at the fitted pose,
+   where a keyframe saw empty space (a hand that came in since: the object, rigid, never
+   moves into space it was seen not to fill) and fits again. The model never takes them in;
 6. checks the fit against the whole depth image around it (`Evidence`: scene points the model
    explains, scene points in the box it does not, model points in free space). Where the ICP's
    point-to-plane information leaves a translation unconstrained (a cell seen side-on slides
@@ -73,7 +75,10 @@ class TrackerConfig:
     # The model (previous cloud, keyframes, corners) takes only points this close to the box at
     # the fitted pose: a hand pressed against the object stays out of what is tracked.
     model_margin_m: float = 0.0015
-    recovery_margin_m: float = 0.012
+    # Wide enough for a redetected pose a few mm off, no wider: a hand pushing the object lies
+    # just beyond the object, and a wider gate lets the coarse fit lock onto it (the bench's
+    # abrupt pushes: 6 to 10 mm hold them, 12 and more lose them).
+    recovery_margin_m: float = 0.008
     unknown_box_pad_m: float = 0.008  # pad of a box estimated from the initial cloud
     # "cylinder": gate by the elliptic cylinder inscribed in the box about the object's z axis,
     # for categories known to be rotationally symmetric about z (gears, cells: NUNOCS's
@@ -92,6 +97,14 @@ class TrackerConfig:
     keyframe_capacity: int = 15
     keyframe_min_confidence: float = 0.6
     model_keyframes: int = 2
+    # Scene points where the first keyframe or one of this many nearest keyframes saw empty
+    # space (relative to the object) are not the object: a rigid object's points never move
+    # there. They are a hand or finger that came in since; 0 turns this off. The keyframes' depth is min-filtered over
+    # carve_spread_px, which forgives a pose a pixel off at the silhouette. The tolerance is
+    # finer than the gate's margin: a hand pressed on the object lies within that margin.
+    carve_keyframes: int = 2
+    carve_spread_px: int = 1
+    carve_tol_m: float = 0.001
     background_tol_m: float = 0.003
     background_tol_rel: float = 0.005
     min_points: int = 30
@@ -120,7 +133,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     k = lambda name: f"{prefix}.{name}" if prefix else name  # noqa: E731
     for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
                  "ransac_threshold_m", "keyframe_angle_deg", "slide_weakness", "slide_range_m",
-                 "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m"):
+                 "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m", "carve_tol_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
@@ -138,7 +151,9 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     require(cfg.keyframe_capacity >= 2, k("keyframe_capacity"), "must be >= 2")
     require(cfg.gate in ("box", "cylinder"), k("gate"), f"must be 'box' or 'cylinder', got "
                                                          f"{cfg.gate!r}")
-    require(cfg.roi_margin_px >= 0, k("roi_margin_px"), "must be >= 0")
+    for name in ("roi_margin_px", "carve_keyframes", "carve_spread_px"):
+        v = getattr(cfg, name)
+        require(isinstance(v, int) and v >= 0, k(name), f"must be an integer >= 0, got {v!r}")
     require(len(cfg.redetect_angles_deg) > 0, k("redetect_angles_deg"), "needs at least one angle")
     for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence", "trusted_quality",
                  "redetect_min_score"):
@@ -224,18 +239,39 @@ class ImageEvidence:
         local = transform(invert(cam_T_obj), self._scene)
         gated = local[self._in_box(local)]
         near = self._tree.query(gated, distance_upper_bound=self._explained_m)[0] < np.inf
-        behind = free_space_count(self._depth, self._K, transform(cam_T_obj, self._model),
-                                  self._free_tol_m)
+        behind = int(in_free_space(self._depth, self._K, transform(cam_T_obj, self._model),
+                                   self._free_tol_m).sum())
         return Evidence(int(near.sum()), len(gated), behind, len(self._model))
 
 
-def free_space_count(depth, K: Intrinsics, pts_cam: np.ndarray, tol_m: float) -> int:
-    """How many points lie more than tol_m in front of the surface seen at their pixel."""
-    pts_cam = pts_cam[pts_cam[:, 2] > 0.05]
-    uv = np.rint(project(pts_cam, K)).astype(int)
+def in_free_space(depth, K: Intrinsics, pts_cam: np.ndarray, tol_m: float) -> np.ndarray:
+    """Which points lie more than tol_m in front of the surface seen at their pixel (False where
+    the pixel is outside the image, has no depth, or the point is behind the camera)."""
+    free = np.zeros(len(pts_cam), bool)
+    front = np.flatnonzero(pts_cam[:, 2] > 0.05)
+    uv = np.rint(project(pts_cam[front], K)).astype(int)
     ok = (uv[:, 0] >= 0) & (uv[:, 0] < K.width) & (uv[:, 1] >= 0) & (uv[:, 1] < K.height)
-    seen = depth[uv[ok, 1], uv[ok, 0]]
-    return int(np.count_nonzero(seen > pts_cam[ok, 2] + tol_m))
+    front, uv = front[ok], uv[ok]
+    free[front] = depth[uv[:, 1], uv[:, 0]] > pts_cam[front, 2] + tol_m
+    return free
+
+
+class View(NamedTuple):
+    """What a keyframe saw, to tell later which places relative to the object were empty then.
+
+    depth is min-filtered over a few pixels (missing readings left out), so that a point a
+    fraction of a pixel off the object's silhouette, where the depth jumps to the table behind,
+    does not count as seen empty.
+    """
+    depth: np.ndarray
+    K: Intrinsics
+    cam_T_obj: np.ndarray  # at insertion, before any pose-graph correction
+
+    @classmethod
+    def of(cls, depth, K: Intrinsics, cam_T_obj, spread_px: int):
+        d = np.where(depth > 0, depth, np.float32(np.inf)).astype(np.float32)
+        d = cv2.erode(d, np.ones((2 * spread_px + 1,) * 2, np.uint8))
+        return cls(np.where(np.isfinite(d), d, np.float32(0)), K, cam_T_obj.copy())
 
 
 def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -556,6 +592,23 @@ class Tracker:
             inside &= np.sum(np.square((local[:, :2] - c) / r), axis=1) <= 1.0
         return inside
 
+    def _carved(self, local: np.ndarray, cam_T_obj: np.ndarray) -> np.ndarray:
+        """Which object-frame scene points lie where a keyframe saw empty space, at this pose.
+
+        Only meaningful at a fitted pose: at a wrong one the object's own points land there.
+        """
+        out = np.zeros(len(local), bool)
+        if self.cfg.carve_keyframes == 0 or not len(self._pool):
+            return out
+        # The first keyframe too: its view came with the caller's mask, before any hand did.
+        views = self._pool.nearest(cam_T_obj[:3, :3], self.cfg.carve_keyframes)
+        first = self._pool.keyframes[0]
+        for kf in views + [first] * (first not in views):
+            v = kf.view
+            seen = transform(v.cam_T_obj @ invert(kf.correction), local)
+            out |= in_free_space(v.depth, v.K, seen, self.cfg.carve_tol_m)
+        return out
+
     def _thin(self, pts, pix):
         cfg = self.cfg
         keep = voxel_indices(pts, cfg.voxel_m)
@@ -590,6 +643,13 @@ class Tracker:
             if len(pts_cam) < cfg.min_points:
                 return f"only {len(pts_cam)} object points in view"
             fit_pix = pix
+        # A hand come in since the keyframes, where they saw empty space, drags the fit its
+        # way: fit again without it.
+        keep = ~self._carved(transform(invert(fit.cam_T_obj), pts_cam), fit.cam_T_obj)
+        if not keep.all() and keep.sum() >= cfg.min_points:
+            pts_cam, pix = pts_cam[keep], pix[keep]
+            fit = self._icp(pts_cam, fit.cam_T_obj, False)
+            fit_pix = pix[fit.inliers]
         return pts_cam, pix, fit_pix, fit
 
     def _close(self, Ta: np.ndarray, Tb: np.ndarray) -> bool:
@@ -675,7 +735,8 @@ class Tracker:
         cfg = self.cfg
         K = frame.intrinsics
         obj_T_cam = invert(cam_T_obj)
-        strict = self._inside(transform(obj_T_cam, pts_cam), cfg.model_margin_m)
+        local = transform(obj_T_cam, pts_cam)
+        strict = self._inside(local, cfg.model_margin_m) & ~self._carved(local, cam_T_obj)
         if strict.sum() >= cfg.min_points:
             if fit_pix is not None:
                 fit_pix = np.setdiff1d(fit_pix, pix[~strict], assume_unique=True)
@@ -685,7 +746,8 @@ class Tracker:
         self._prev_normals = normals_cam @ obj_T_cam[:3, :3].T
         if self._pool.wants(cam_T_obj[:3, :3]) and confidence >= cfg.keyframe_min_confidence:
             A = self._pool.add(self._index, cam_T_obj[:3, :3], self._prev_points,
-                               self._prev_normals)
+                               self._prev_normals,
+                               View.of(depth, K, cam_T_obj, cfg.carve_spread_px))
             if not np.allclose(A, np.eye(4)):
                 # This frame's cloud is the new keyframe's raw cloud; the graph moved it by A.
                 self._pose = self._pose @ invert(A)
