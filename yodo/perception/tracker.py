@@ -648,7 +648,7 @@ class Tracker:
         keep = ~self._carved(transform(invert(fit.cam_T_obj), pts_cam), fit.cam_T_obj)
         if not keep.all() and keep.sum() >= cfg.min_points:
             pts_cam, pix = pts_cam[keep], pix[keep]
-            fit = self._icp(pts_cam, fit.cam_T_obj, False)
+            fit = self._icp(pts_cam, fit.cam_T_obj, False, refine=True)
             fit_pix = pix[fit.inliers]
         return pts_cam, pix, fit_pix, fit
 
@@ -704,12 +704,15 @@ class Tracker:
         near = np.abs(offsets - offsets[better[np.argmin(np.abs(offsets[better]))]])
         return shifted[int(np.argmax(np.where(near <= 2 * cfg.slide_step_m, scores, -np.inf)))]
 
-    def _icp(self, pts_cam, cam_T_init, recovering):
+    def _icp(self, pts_cam, cam_T_init, recovering, refine=False):
+        """Fit coarse to fine (from further when recovering); refine: from a fit, the finest
+        stage only."""
         cfg = self.cfg
         src = o3d_cloud(transform(invert(cam_T_init), pts_cam))
         target = self._model(cam_T_init)
         C = np.eye(4)
         stages = ((cfg.recovery_distance_m,) if recovering else ()) + tuple(cfg.icp_distances_m)
+        stages = stages[-1:] if refine else stages
         criteria = reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations)
         res = None
         for d in stages:
