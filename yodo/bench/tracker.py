@@ -19,7 +19,8 @@ Scoring, per frame after the first: translation error of the object-frame origin
 axis, at the bottom face: a point every z-rotation symmetry fixes), and rotation error modulo
 rotations about the object's z axis (the angle between the true and estimated z axes); the
 rotation error without symmetry is reported too. A sequence counts as lost if any frame reports
-lost. Only the tracker's step() is timed, on one core (process pinned, cv2 and Open3D on one
+lost. Per sequence: the mean and worst errors, the frame of the worst rotation, and the frame the
+track was lost at and why. Only the tracker's step() is timed, on one core (process pinned, cv2 and Open3D on one
 thread), in wall time (hz) and in CPU time (cpu_hz: the same less what other processes on the
 core took); rendering is not. The tracker is started from the ground-truth pose (NUNOCS's in the
 method), the ground-truth mask of frame 0 and the object's box from the manifest (NUNOCS's
@@ -333,15 +334,21 @@ def run(args: list[str]) -> dict:
             seed = opts.seed * 1000 + n
             frames, gt, bg, oid = make_sequence(spec, motion, opts.frames, seed,
                                                 clutter=_clutter(specs, spec))
-            err, dt, lost, _ = track_sequence(frames, gt, bg, oid, spec.bounds, tracker_cfg)
+            err, dt, lost, results = track_sequence(frames, gt, bg, oid, spec.bounds,
+                                                    tracker_cfg)
             all_err.append(err)
             all_t.append(dt)
+            first_lost = int(np.argmax(lost)) if lost.any() else None
             rows.append({"object": spec.name, "motion": motion, "seed": seed,
                          "trans_err_mm_mean": round(float(err[:, 0].mean()), 3),
                          "trans_err_mm_max": round(float(err[:, 0].max()), 3),
                          "rot_err_deg_mean": round(float(err[:, 1].mean()), 3),
                          "rot_err_deg_max": round(float(err[:, 1].max()), 3),
-                         "lost": bool(lost.any())})
+                         # the worst frame, to look at (frame 0 is the start)
+                         "rot_err_deg_max_at": int(np.argmax(err[:, 1])) + 1,
+                         "lost": bool(lost.any()),
+                         "lost_at": None if first_lost is None else first_lost + 1,
+                         "lost_reason": "" if first_lost is None else results[first_lost].reason})
     err = np.concatenate(all_err)
     dt = np.concatenate(all_t)
     return {
