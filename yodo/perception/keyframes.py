@@ -69,8 +69,12 @@ class KeyframePool:
         return len(self.keyframes)
 
     def angles_deg(self, camera_R_object: np.ndarray) -> np.ndarray:
-        return np.array([view_angle_deg(k.camera_R_object, camera_R_object)
-                         for k in self.keyframes])
+        """view_angle_deg to every keyframe, at once (asked several times a frame)."""
+        if not self.keyframes:
+            return np.empty(0)
+        Rs = np.stack([k.camera_R_object for k in self.keyframes])
+        c = (np.einsum("nij,ij->n", Rs, camera_R_object) - 1.0) / 2.0  # trace(Ra^T Rb)
+        return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
     def wants(self, camera_R_object: np.ndarray) -> bool:
         """Whether this view is new: at least min_angle_deg from every keyframe."""

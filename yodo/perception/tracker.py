@@ -617,12 +617,16 @@ class Tracker:
         return pts[keep], pix[keep]
 
     def _model(self, cam_T_obj):
-        """The local model, object frame: the previous frame plus the nearest keyframes."""
-        parts = [(self._prev_points, self._prev_normals)]
-        for kf in self._pool.nearest(cam_T_obj[:3, :3], self.cfg.model_keyframes):
-            parts.append((kf.points, kf.normals))
-        return o3d_cloud(np.concatenate([p for p, _ in parts]),
-                         np.concatenate([n for _, n in parts]))
+        """The local model, object frame: the previous frame plus the nearest keyframes (built
+        once per frame and set of keyframes: every fit and the evidence ask for it)."""
+        nearest = self._pool.nearest(cam_T_obj[:3, :3], self.cfg.model_keyframes)
+        keys = tuple(kf.key for kf in nearest)
+        if keys not in self._models:
+            parts = [(self._prev_points, self._prev_normals)]
+            parts += [(kf.points, kf.normals) for kf in nearest]
+            self._models[keys] = o3d_cloud(np.concatenate([p for p, _ in parts]),
+                                           np.concatenate([n for _, n in parts]))
+        return self._models[keys]
 
     def _register(self, depth, K, mask, cam_T_init, recovering):
         """Segment at cam_T_init and fit by ICP: (points, pixels, pixels the fit explained, Fit),
@@ -758,6 +762,7 @@ class Tracker:
                 obj_T_cam = invert(cam_T_obj)
                 self._prev_points = transform(A, self._prev_points)
                 self._prev_normals = self._prev_normals @ A[:3, :3].T
+        self._models = {}  # the previous frame, and perhaps the keyframes, changed
         self._gray = np.asarray(frame.gray, np.uint8).copy()
         self._patch = self._object_patch(self._gray, K, cam_T_obj)
         self._corners = self._detect(self._gray, depth, K, pix if fit_pix is None else fit_pix,
