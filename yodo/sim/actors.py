@@ -13,6 +13,7 @@ approximation. Shaft and bore clearances survive cooking exactly (tests/sim/test
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import sapien
@@ -74,8 +75,14 @@ def hull_proxy_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMateria
 
 def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, body_type: str = "dynamic",
                 density: float = 1200.0, name: str | None = None, pose: sapien.Pose | None = None,
-                material: sapien.physx.PhysxMaterial | None = None) -> sapien.Entity:
-    """An actor whose collision shape is the entry's exact convex parts, one convex shape each."""
+                material: sapien.physx.PhysxMaterial | None = None,
+                collision_parts: Callable[[list[np.ndarray]], list[np.ndarray]] | None = None
+                ) -> sapien.Entity:
+    """An actor whose collision shape is the entry's exact convex parts, one convex shape each.
+
+    ``collision_parts`` maps the exact parts to the convex parts to collide with instead (a
+    coarser set where exactness buys nothing); mass and inertia still come from the exact parts.
+    """
     if body_type not in BODY_TYPES:
         raise ValueError(f"body_type must be one of {BODY_TYPES}, got {body_type!r}")
     root = Path(manifest_dir)
@@ -85,11 +92,16 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
     else:
         component = sapien.physx.PhysxRigidDynamicComponent()
         component.kinematic = body_type == "kinematic"
-    part_meshes = []
-    for rel in entry["collision"]:
-        verts = load_part_vertices(root / rel)
-        component.attach(convex_shape(verts, material, density=density, source=rel))
-        part_meshes.append(trimesh.convex.convex_hull(verts))
+    parts = [load_part_vertices(root / rel) for rel in entry["collision"]]
+    sources = list(entry["collision"])
+    if collision_parts is not None:
+        shapes = collision_parts(parts)
+        sources = [f"{entry['name']} collision part {k}" for k in range(len(shapes))]
+    else:
+        shapes = parts
+    for verts, source in zip(shapes, sources):
+        component.attach(convex_shape(verts, material, density=density, source=source))
+    part_meshes = [trimesh.convex.convex_hull(verts) for verts in parts]
     if body_type == "dynamic":
         # PhysX derives mass from the cooked (millimetre, rescaled) hulls wrongly, so set it from
         # the parts: they do not overlap, so their mass properties add.

@@ -132,7 +132,8 @@ class YodoTaskEnv(BaseEnv):
         self._table = add_table(scene, self.task.cell)
         self.receptacle_actor = build_actor(scene, self._root, receptacle, body_type="static",
                                             name="receptacle")
-        self.object_actor = build_actor(scene, self._root, instance, name="object")
+        self.object_actor = build_actor(scene, self._root, instance, name="object",
+                                        collision_parts=self.object_collision_parts(instance))
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
         self._hull_points = None
@@ -175,6 +176,11 @@ class YodoTaskEnv(BaseEnv):
         if ok and self.gripper_touches_object():
             return False, "not_released"
         return ok, reason
+
+    def object_collision_parts(self, instance: dict):
+        """A map from the object's exact convex parts to the ones it collides with (None: exact)."""
+        return None
+
     def _load_task_extras(self, scene: sapien.Scene) -> None:
         """Extra actors of a task (the spring)."""
 

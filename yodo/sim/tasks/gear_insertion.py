@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 from mani_skill.utils.registration import register_env
+from scipy.spatial import ConvexHull
 
+from yodo.assets.gear import GearParams, rim_inner_radius_mm, root_radius_mm
 from yodo.errors import YodoError
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
@@ -54,6 +56,40 @@ def gear_verdict(shaft_T_gear: np.ndarray, gear: dict, shaft: dict) -> tuple[boo
     return False, "dropped"
 
 
+def merged_teeth(parts: list[np.ndarray], params: dict) -> list[np.ndarray]:
+    """A gear's convex parts with its teeth (the parts wholly outside the root circle) merged
+    into hulls of neighbouring teeth.
+
+    Only the fingers, the table and the shaft's base ever touch the teeth, all flat and wider
+    than a tooth gap, so a hull over a few tips meets them where the tips do. Every shape pair
+    whose bounds overlap costs narrow-phase time each step, touching or not: a pad near six to
+    ten separate teeth made holding a gear cost several times the arm's own stepping. The bore
+    wedges, which carry the shaft clearance, stay exact. A hull spanning an angle a about the
+    axis has a chord across the root circle that dips r_root (1 - cos(a / 2)) below it; a hull
+    spans at most the angle where that is one module, half the depth of the rim under the teeth.
+    """
+    gear = GearParams(**params)
+    root_m = root_radius_mm(gear) * MM
+    max_span = 2 * np.arccos(1 - gear.module_mm * MM / root_m)
+    radius = [float(np.linalg.norm(p[:, :2], axis=1).min()) for p in parts]
+    teeth = [p for p, r in zip(parts, radius) if r >= root_m - 1e-6]
+    rest = [p for p, r in zip(parts, radius) if r < root_m - 1e-6]
+    angle = np.array([np.arctan2(p[:, 1].mean(), p[:, 0].mean()) for p in teeth])
+    # Centre to centre at most one pitch short of the span: a hull then spans about max_span.
+    reach = max_span - 2 * np.pi / gear.teeth
+    groups, start = [], None
+    for i in np.argsort(angle):
+        if start is None or angle[i] - angle[start] > reach:
+            groups.append([])
+            start = i
+        groups[-1].append(teeth[i])
+    hulls = [g[ConvexHull(g).vertices] for g in map(np.concatenate, groups)]
+    rim_m = rim_inner_radius_mm(gear) * MM
+    if any(np.linalg.norm(h[:, :2], axis=1).min() < rim_m for h in hulls):
+        raise YodoError(f"merging the teeth of a {gear.teeth}-tooth gear reached inside its rim")
+    return rest + hulls
+
+
 @register_env("YODO-GearInsertion-v1", max_episode_steps=2000)
 class GearInsertionEnv(YodoTaskEnv):
     category = "gear"
@@ -71,6 +107,9 @@ class GearInsertionEnv(YodoTaskEnv):
 
     def object_start_pose(self, xy, yaw) -> np.ndarray:
         return yaw_pose(xy[0], xy[1], -self.episode.instance["bounds_m"][0][2], yaw)
+
+    def object_collision_parts(self, instance: dict):
+        return lambda parts: merged_teeth(parts, instance["params"])
 
     def state_verdict(self) -> tuple[bool, str]:
         return gear_verdict(self.object_in_receptacle_frame(), self.episode.instance,
