@@ -93,10 +93,12 @@ class ArmMotion:
         ang = Rotation.from_matrix(start[:3, :3].T @ world_T_tcp[:3, :3]).magnitude()
         steps = max(1, int(np.ceil(max(dist / speed, ang / 0.5) / self.control_period_s)))
         slerp = Slerp([0, 1], Rotation.from_matrix([start[:3, :3], world_T_tcp[:3, :3]]))
+        # All steps' orientations at once: one scipy call per step costs as much as its IK.
+        rotations = slerp(np.arange(1, steps + 1) / steps).as_matrix()
         q = self.q
         for k in range(1, steps + 1):
             s = k / steps
-            target = pose(slerp(s).as_matrix(), (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
+            target = pose(rotations[k - 1], (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
             res = self.ik(target, q)
             if not res.success:
                 self._finish_in_joint_space(world_T_tcp, q, steps - k + 1)

@@ -11,6 +11,7 @@ releases, retreats, and lets the scene settle before the env's check gives the v
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -49,12 +50,19 @@ LIMIT_ROOM_RAD = 0.15
 KEY_RESTARTS = 6
 
 
+@functools.lru_cache(maxsize=4)
+def _arm_model(spec: GripperSpec) -> ArmModel:
+    """One kinematic model per gripper, shared by every episode's oracle: loading the URDF and
+    hulling the links for the collision checker cost more than planning an episode's motions."""
+    return ArmModel(spec)
+
+
 class Oracle:
     def __init__(self, env, cfg: OracleConfig | None = None):
         self.env = env
         self.cfg = cfg or OracleConfig()
         self.spec = GripperSpec()
-        self.arm = ArmModel(self.spec)
+        self.arm = _arm_model(self.spec)
         self.motion = ArmMotion(self.arm, env.command, 1.0 / env.task.cell.control_hz,
                                 q=env.agent.arm_qpos(), opening=self.spec.half_stroke_m,
                                 seed=self.cfg.seed, planner_budget_s=self.cfg.planner_budget_s)
@@ -165,7 +173,7 @@ class Oracle:
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg
         checker = self._checker()
-        mesh = env.object_mesh()
+        mesh = env.object_mesh().convex_hull  # all the checker keeps of it
         for grasp in self.grasp_poses(env.object_pose):
             pre = grasp.copy()
             pre[2, 3] += cfg.pregrasp_height_m

@@ -137,6 +137,7 @@ class YodoTaskEnv(BaseEnv):
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
         self._hull_points = None
+        self._receptacle_hulls = None
         self._load_task_extras(scene)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -277,10 +278,12 @@ class YodoTaskEnv(BaseEnv):
         cell = self.task.cell
         out = [dict(name="table", kind="box", world_T=sapien_pose_matrix(self._table),
                     size=np.array(cell.table_size_m))]
-        hulls = [trimesh.load(self._root / rel, force="mesh", process=False).convex_hull
-                 for rel in self.episode.receptacle["collision"]]
+        if self._receptacle_hulls is None:  # an oracle asks several times an episode
+            self._receptacle_hulls = trimesh.util.concatenate(
+                [trimesh.load(self._root / rel, force="mesh", process=False).convex_hull
+                 for rel in self.episode.receptacle["collision"]])
         out.append(dict(name="receptacle", kind="mesh", world_T=self.receptacle_pose,
-                        mesh=trimesh.util.concatenate(hulls)))
+                        mesh=self._receptacle_hulls))
         if self._obstacle is not None:
             out.append(dict(name="obstacle", kind="box", world_T=sapien_pose_matrix(self._obstacle),
                             size=np.array(self.task.obstacle_size_m)))
