@@ -149,3 +149,62 @@ def test_observe_sees_the_object_and_the_robot_state(make_env):
     assert np.isfinite(frame.depth).all() and frame.depth.max() > 0
     np.testing.assert_allclose(frame.world_T_camera, env.task.cell.world_T_camera)
     assert obs.arm_qpos.shape == (7,) and obs.gripper_opening_m == pytest.approx(0.05, abs=1e-6)
+
+
+def _block_under_the_gripper(env, top_above_tcp_m: float) -> None:
+    """The obstacle (a block, see the test's TaskConfig) moved under the hand at home."""
+    tcp = env.agent.link_pose("tcp")[:3, 3]
+    height = env.task.obstacle_size_m[2]
+    env._obstacle.pose = sapien.Pose([tcp[0], tcp[1], tcp[2] + top_above_tcp_m - height / 2])
+
+
+def test_the_arm_pressing_on_the_cell_is_a_collision_the_fingers_are_not(make_env):
+    from yodo.robot.cell_urdf import GripperSpec
+
+    spec = GripperSpec()
+    env = make_env("YODO-BatteryStanding-v1", obstacle=True, obstacle_size_m=(0.1, 0.1, 0.1))
+    env.reset(seed=0)
+    # Fingertips into the block, the gripper body above it: the fingers may touch the cell.
+    body_above_tcp = spec.finger_size_m[2] - spec.pad_height_m / 2
+    _block_under_the_gripper(env, body_above_tcp - 0.01)
+    env.hold(0.2)
+    block = env._obstacle.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+    pressing = {b.entity.name for c in env._scene.physx_system.get_contacts() if block in c.bodies
+                for b in c.bodies if b is not block and any(np.linalg.norm(p.impulse) > 0 for p in c.points)}
+    assert pressing == {"finger_left_link", "finger_right_link"}
+    assert env.collision is None
+    # Into the gripper body as well.
+    _block_under_the_gripper(env, body_above_tcp + 0.01)
+    env.hold(0.2)
+    assert env.collision is not None and env.collision["body"] == "obstacle"
+    assert env.collision["force_n"] > env.task.collision_force_n
+    assert env.verdict() == (False, "collision")
+    env.reset(seed=0)
+    assert env.collision is None
+
+
+def test_holding_on_past_the_time_budget_is_a_timeout(make_env):
+    from yodo.robot.cell_urdf import GripperSpec
+
+    env = make_env("YODO-BatteryStanding-v1", time_budget_s=0.2)
+    env.reset(seed=0, options=dict(instance="battery4"))
+    env.hold(0.3)  # never grasped anything, past the budget
+    assert env.verdict() == (False, "timeout")
+    # A cell between the open fingers, across them; squeezed, then let go at 0.6 s.
+    env.reset(seed=0, options=dict(instance="battery4"))
+    axis_along_x = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+    middle = np.mean(env.episode.instance["bounds_m"], axis=0)
+    T = np.eye(4)
+    T[:3, :3] = axis_along_x
+    T[:3, 3] = env.agent.link_pose("tcp")[:3, 3] - axis_along_x @ middle
+    env.object_actor.pose = to_sapien_pose(T)
+    q = env.agent.arm_qpos()
+    for _ in range(15):
+        env.command(q, 0.0)
+    assert env.release_s is None and env.gripper_touches_object()
+    env.command(q, GripperSpec().half_stroke_m)
+    assert env.release_s == pytest.approx(0.3)
+    env.hold(0.3)
+    assert env.verdict() == (False, "timeout")  # let go after the 0.2 s budget
+    env.task.time_budget_s = 0.5
+    assert env.verdict() == (False, "dropped")  # in time: the cell fell to the table

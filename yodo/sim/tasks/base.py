@@ -10,6 +10,11 @@ ManiSkill reconfigures every reset). Options, all optional:
 - ``receptacle_xy``/``receptacle_yaw``, ``object_xy``/``object_yaw``: override the seeded
   placement (hand-placed tests).
 
+While an episode runs (``command`` or ``step``), the env records the first hard push of an arm
+link on the table, receptacle or obstacle (``collision``) and when the fingers first opened on
+the object (``release_s``); ``verdict()`` reports them as "collision" and, past
+``TaskConfig.time_budget_s``, "timeout".
+
 Everything an episode chose is in ``self.episode`` (an ``Episode``). Ground truth (actor poses,
 the spring's state) is read through this module and ``yodo.sim``; policies get
 ``observe()``'s neutral ``Observation`` instead.
@@ -54,6 +59,12 @@ class TaskConfig:
     obstacle_size_m: tuple[float, float, float] = (0.30, 0.02, 0.20)  # below the home pose
     obstacle_center_xy_m: tuple[float, float] = (0.53, -0.03)
     settle_s: float = 2.0  # the paper's checks run after release and settling
+    # Simulated seconds from reset by which the policy must have let go of the object (the
+    # oracle needs 13-20 s); an episode that runs past it still holding on is a "timeout".
+    time_budget_s: float = 60.0
+    # A robot link other than the fingers pressing on the table, receptacle or obstacle harder
+    # than this is a "collision" (the fingers touch them by design, gently, while grasping).
+    collision_force_n: float = 20.0
     cell: CellConfig = field(default_factory=CellConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
 
@@ -162,6 +173,16 @@ class YodoTaskEnv(BaseEnv):
         self._initialize_task_extras()
         self._last_command = None
         self._camera = None  # a new scene: the camera is rebuilt on the next observe()
+        self.collision: dict | None = None  # the first hard push of the arm on the cell
+        self.release_s: float | None = None  # when the fingers first opened on the object
+        self._finger_target = self._finger_drive_target()
+        robot = self.agent.robot
+        # The base is bolted to the table; the fingers may press on what they grasp near.
+        self._arm_bodies = {link._objs[0]: link.name for link in robot.links
+                            if link.name not in FINGER_LINKS and link.name != robot.root.name}
+        fixed = [self._table, self.receptacle_actor] + ([self._obstacle] if self._obstacle else [])
+        self._cell_bodies = {e.find_component_by_type(sapien.physx.PhysxRigidStaticComponent): e.name
+                             for e in fixed}
 
     def evaluate(self) -> dict:
         success, reason = self.verdict()
@@ -171,12 +192,51 @@ class YodoTaskEnv(BaseEnv):
     # object_start_pose(xy, yaw) -> 4x4 and state_verdict() -> (success, failure_reason or "")
     # of the object's pose alone.
 
+    @property
+    def elapsed_s(self) -> float:
+        return float(self.elapsed_steps.item()) / self.task.cell.control_hz
+
     def verdict(self) -> tuple[bool, str]:
-        """(success, failure_reason or "") now: the task's check, and the gripper let go."""
+        """(success, failure_reason or "") now: no collision so far, the object let go within
+        the time budget, the task's check, and the gripper let go."""
+        if self.collision is not None:
+            return False, "collision"
+        budget = self.task.time_budget_s
+        if (self.release_s is None and self.elapsed_s > budget) or (self.release_s or 0) > budget:
+            return False, "timeout"
         ok, reason = self.state_verdict()
         if ok and self.gripper_touches_object():
             return False, "not_released"
         return ok, reason
+
+    def _finger_drive_target(self) -> float:
+        return float(np.ravel(self.agent.drive_joints[-1].get_drive_target())[0])
+
+    def _before_control_step(self) -> None:
+        target = self._finger_drive_target()
+        if target > self._finger_target and self.release_s is None and self.gripper_touches_object():
+            self.release_s = self.elapsed_s
+        self._finger_target = target
+
+    def _after_control_step(self) -> None:
+        """Record the first push of an arm link on the fixed cell past ``collision_force_n``.
+
+        PhysX reports the contacts of the last substep only: a sustained push shows there, a
+        blow shorter than a control period may not.
+        """
+        if self.collision is not None:
+            return
+        dt = self.scene.px.timestep
+        for contact in self._scene.physx_system.get_contacts():
+            a, b = contact.bodies
+            link = self._arm_bodies.get(a) or self._arm_bodies.get(b)
+            other = self._cell_bodies.get(a) or self._cell_bodies.get(b)
+            if link is None or other is None:
+                continue
+            force = float(np.linalg.norm(sum(p.impulse for p in contact.points))) / dt
+            if force > self.task.collision_force_n:
+                self.collision = dict(link=link, body=other, force_n=force, t_s=self.elapsed_s)
+                return
 
     def object_collision_parts(self, instance: dict):
         """A map from the object's exact convex parts to the ones it collides with (None: exact)."""
@@ -234,7 +294,7 @@ class YodoTaskEnv(BaseEnv):
         for k, T in enumerate(robot.mesh_poses(q_full)):
             camera.set_pose(f"robot/{k}", T)
         camera.set_pose("object", self.object_pose)
-        t = float(self.elapsed_steps.item()) / self.task.cell.control_hz
+        t = self.elapsed_s
         fingers = self.agent.finger_qpos()
         return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
 
@@ -320,8 +380,10 @@ class YodoTaskEnv(BaseEnv):
         for joint in joints[len(ARM_JOINTS):]:
             joint.set_drive_target(float(opening_half_m))
         self._last_command = (q, float(opening_half_m))
+        self._before_control_step()
         for _ in range(self._sim_steps_per_control):
             self.scene.px.step()
+        self._after_control_step()
         self._elapsed_steps += 1
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
