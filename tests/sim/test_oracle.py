@@ -17,13 +17,15 @@ def assets_dir(built_assets, tmp_path_factory):
     return str(root)
 
 
-@pytest.mark.parametrize("task,options,seed", [
-    ("gear_insertion", dict(instance="gear3", clearance_mm=0.1), 11),
-    ("battery_standing", dict(instance="battery4"), 11),
-    ("battery_assembly", dict(instance="battery5"), 3),
+@pytest.mark.parametrize("task,options,seed,obstacle", [
+    ("gear_insertion", dict(instance="gear3", clearance_mm=0.1), 11, False),
+    ("battery_standing", dict(instance="battery4"), 11, False),
+    ("battery_assembly", dict(instance="battery5"), 3, False),
+    # The descent to this grasp once swung the elbow into the wall.
+    ("battery_standing", dict(instance="battery6"), 5, True),
 ])
-def test_oracle_solves_one_episode(assets_dir, task, options, seed):
-    env = make_env(task, assets_dir=assets_dir)
+def test_oracle_solves_one_episode(assets_dir, task, options, seed, obstacle):
+    env = make_env(task, assets_dir=assets_dir, obstacle=obstacle)
     env.reset(seed=seed, options=options)
     result = Oracle(env, OracleConfig(seed=seed)).run()
     assert result["success"], result

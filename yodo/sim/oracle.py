@@ -113,6 +113,11 @@ class Oracle:
             ok, reason = env.verdict()
         except MotionFailure as failure:
             ok, reason, detail = False, failure.reason, str(failure)
+            hit = env.collision
+            if hit is not None:  # what failed next followed from the arm running into the cell
+                reason = "collision"
+                detail = (f"{hit['link']} pressed on the {hit['body']} with {hit['force_n']:.0f} N "
+                          f"at {hit['t_s']:.2f} s, then {detail}")
         sim_s = env.elapsed_steps.item() * self.motion.control_period_s - sim0
         return dict(success=bool(ok), failure_reason=reason, failure_detail=detail, sim_s=sim_s,
                     wall_s=time.perf_counter() - t0, plan_s=list(self.motion.plan_s))
@@ -173,19 +178,24 @@ class Oracle:
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg
         checker = self._checker()
+        # The fingers reach into the table's safety margin at the grasp: the descent to it is
+        # checked against everything else (a wall beside the object catches the elbow).
+        beside = CollisionChecker(self.arm, [o for o in checker.obstacles if o.name != "table"],
+                                  margin_m=checker.margin_m)
         mesh = env.object_mesh().convex_hull  # all the checker keeps of it
         for grasp in self.grasp_poses(env.object_pose):
             pre = grasp.copy()
             pre[2, 3] += cfg.pregrasp_height_m
-            # The grasp itself touches the table's safety margin: only the pregrasp is checked.
             expected = np.linalg.inv(grasp) @ env.object_pose
-            if (self.motion.ik(pre, self._q_cmd, checker=checker, restarts=10).success
-                    and self.motion.ik(grasp, self._q_cmd, restarts=10).success
+            pre_q = self.motion.ik(pre, self._q_cmd, checker=checker, restarts=10)
+            # Where the straight descent from those joints ends (move_line tracks it from there).
+            down = self.motion.ik(grasp, pre_q.q) if pre_q.success else pre_q
+            if (down.success and not beside.in_collision(down.q)
                     and self._goal(expected, self._checker(attached=(mesh, expected)))):
                 break
         else:
             raise MotionFailure("planning_failed", "no grasp with a reachable goal")
-        self.motion.move_free(pre, checker)
+        self.motion.move_free(pre, checker, pre_q.q)
         self.motion.move_line(grasp, cfg.speed_m_s)
         self.motion.gripper(0.0, cfg.grasp_close_s)
         lift = self.arm.fk(self._q_cmd)
