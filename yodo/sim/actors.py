@@ -12,6 +12,7 @@ approximation. Shaft and bore clearances survive cooking exactly (tests/sim/test
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Callable
 
@@ -29,15 +30,38 @@ COOK_TOLERANCE_REL = 1e-3
 
 
 def load_part_vertices(path: Path) -> np.ndarray:
+    """A collision part's distinct vertices (read-only: every episode's rebuild shares them)."""
+    return _read_part(*_part_key(path))
+
+
+def _part_key(path: Path) -> tuple[str, int]:
+    """A part file's cache key: a rebuilt asset has a new modification time."""
+    path = Path(path)
     if not path.is_file():
         raise ArtifactError(f"missing collision part {path} (produced by rule 'assets')")
+    return str(path.resolve()), path.stat().st_mtime_ns
+
+
+# ManiSkill rebuilds the scene on every reset; parsing the parts' files again was a third of it.
+@functools.lru_cache(maxsize=8192)
+def _read_part(path: str, mtime_ns: int) -> np.ndarray:
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as e:  # trimesh raises many types on a corrupt file
         raise ArtifactError(f"corrupt collision part {path}: {e} (rerun rule 'assets')") from e
     if len(mesh.vertices) < 4:
         raise ArtifactError(f"corrupt collision part {path}: fewer than 4 vertices (rerun rule 'assets')")
-    return np.unique(np.asarray(mesh.vertices, dtype=np.float64), axis=0)
+    vertices = np.unique(np.asarray(mesh.vertices, dtype=np.float64), axis=0)
+    vertices.setflags(write=False)
+    return vertices
+
+
+@functools.lru_cache(maxsize=256)
+def _mass_properties(part_keys: tuple[tuple[str, int], ...], density: float):
+    """(mass, centre of mass, principal moments) of non-overlapping convex parts."""
+    props = trimesh.util.concatenate([trimesh.convex.convex_hull(_read_part(*k)) for k in part_keys])
+    props.density = density
+    return float(props.mass), props.center_mass, np.diag(props.moment_inertia).astype(np.float32)
 
 
 def convex_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMaterial, *, density: float,
@@ -92,7 +116,8 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
     else:
         component = sapien.physx.PhysxRigidDynamicComponent()
         component.kinematic = body_type == "kinematic"
-    parts = [load_part_vertices(root / rel) for rel in entry["collision"]]
+    keys = tuple(_part_key(root / rel) for rel in entry["collision"])
+    parts = [_read_part(*k) for k in keys]
     sources = list(entry["collision"])
     if collision_parts is not None:
         shapes = collision_parts(parts)
@@ -101,15 +126,13 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
         shapes = parts
     for verts, source in zip(shapes, sources):
         component.attach(convex_shape(verts, material, density=density, source=source))
-    part_meshes = [trimesh.convex.convex_hull(verts) for verts in parts]
     if body_type == "dynamic":
         # PhysX derives mass from the cooked (millimetre, rescaled) hulls wrongly, so set it from
         # the parts: they do not overlap, so their mass properties add.
-        props = trimesh.util.concatenate(part_meshes)
-        props.density = density
-        component.mass = float(props.mass)
-        component.cmass_local_pose = sapien.Pose(props.center_mass)
-        component.inertia = np.diag(props.moment_inertia).astype(np.float32)
+        mass, centre, inertia = _mass_properties(keys, density)
+        component.mass = mass
+        component.cmass_local_pose = sapien.Pose(centre)
+        component.inertia = inertia
     entity = sapien.Entity()
     entity.name = name or entry["name"]
     entity.add_component(component)
