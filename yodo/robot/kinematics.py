@@ -71,13 +71,20 @@ def geometry_mesh(geometry_object) -> trimesh.Trimesh:
     return mesh.apply_scale(np.asarray(geometry_object.meshScale, np.float64))
 
 
+_EYE3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
 def as_pose(T, what: str = "pose") -> np.ndarray:
     """A 4x4 finite rigid transform as float64, or a YodoError naming ``what``."""
     T = np.asarray(T, np.float64)
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise YodoError(f"{what}: expected a finite 4x4 matrix, got shape {T.shape}")
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or not np.allclose(T[3], (0, 0, 0, 1)):
+    # np.allclose's tolerances, written out: every IK query passes here, allclose is slow.
+    rotation_off = np.abs(R.T @ R - _EYE3) - (1e-6 + 1e-5 * _EYE3)
+    row_off = np.abs(T[3] - _LAST_ROW) - (1e-8 + 1e-5 * _LAST_ROW)
+    if rotation_off.max() > 0 or row_off.max() > 0:
         raise YodoError(f"{what}: not a rigid transform (rotation not orthonormal)")
     return T
 
