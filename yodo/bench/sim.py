@@ -7,8 +7,14 @@ every transfer needs a real plan. Figures:
 - ``real_time_factor``: simulated seconds / wall seconds over whole episodes (arm, gripper,
   compliance device, object and receptacle; contact-rich insertion included; planning and IK
   time included);
+- ``real_time_factor_with_reset``: the same with each episode's ``reset`` (ManiSkill rebuilds
+  the scene for every instance: robot, object and receptacle hulls) added to its wall time;
 - ``real_time_factor_physics``: the same with only the time spent stepping the cell
   (ManiSkill control step plus PhysX), i.e. without the oracle's planning and IK;
+- ``real_time_factor_physics_gripper_closed`` / ``_open``: the physics figure split by the
+  commanded gripper: closed is grasping, carrying and inserting (the object in the hand, the
+  costly part), open is reaching, retreating and settling;
+- ``real_time_factor_physics_by_task``: the physics figure of each task (wall, CPU);
 - ``real_time_factor_free_motion``: the cell stepping while the arm swings through the
   workspace, nothing in contact;
 - ``rrt_plan_s_median`` / ``_p90``: wall time per joint-space plan, simplification included;
@@ -40,6 +46,12 @@ def _free_motion_rtf(env, seconds: float = 4.0) -> tuple[float, float]:
     return seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0)
 
 
+def _grip_rtf(steps_wall_cpu, control_hz: int) -> dict:
+    steps, wall, cpu = steps_wall_cpu
+    return dict(wall=steps / control_hz / wall, cpu=steps / control_hz / cpu,
+                sim_s=steps / control_hz) if steps else {}
+
+
 def run(args: list[str]) -> dict:
     import torch
 
@@ -49,24 +61,36 @@ def run(args: list[str]) -> dict:
     opts, _ = parse(args, DEFAULTS, minimum=dict(episodes=1))
     torch.set_num_threads(1)
     settings = [("gear_insertion", dict(clearance_mm=0.1)), ("battery_standing", {})]
-    sim_s = wall_s = step_s = cpu_s = step_cpu_s = 0.0
+    sim_s = wall_s = step_s = cpu_s = step_cpu_s = reset_s = reset_cpu_s = 0.0
     plans, successes, free, failures = [], [], [], []
+    by_grip = {"closed": [0, 0.0, 0.0], "open": [0, 0.0, 0.0]}  # control steps, wall, CPU
+    by_task = {}
     for task, extra in settings:
         env = make_env(task, assets_dir="results/assets", obstacle=opts["obstacle"])
         tests = [e["name"] for e in env._manifest["instances"] if e["split"] == "test"]
         command = env.command
         spent = [0.0, 0.0]
+        open_m = env.agent.spec.half_stroke_m
+        task_sim_s = sim_s
 
-        def timed(q, opening, _command=command, _spent=spent):
+        def timed(q, opening, _command=command, _spent=spent, _open_m=open_m):
             t, c = time.perf_counter(), time.process_time()
             _command(q, opening)
-            _spent[0] += time.perf_counter() - t
-            _spent[1] += time.process_time() - c
+            wall, cpu = time.perf_counter() - t, time.process_time() - c
+            _spent[0] += wall
+            _spent[1] += cpu
+            grip = by_grip["open" if opening >= _open_m else "closed"]
+            grip[0] += 1
+            grip[1] += wall
+            grip[2] += cpu
 
         env.command = timed
         for k in range(opts["episodes"]):
             seed = opts["seed"] * 1000 + k
+            t0, c0 = time.perf_counter(), time.process_time()
             env.reset(seed=seed, options=dict(instance=tests[k % len(tests)], **extra))
+            reset_s += time.perf_counter() - t0
+            reset_cpu_s += time.process_time() - c0
             c0 = time.process_time()
             result = Oracle(env, OracleConfig(seed=seed)).run()
             cpu_s += time.process_time() - c0
@@ -78,15 +102,22 @@ def run(args: list[str]) -> dict:
                 failures.append(f"{task} {tests[k % len(tests)]}: {result['failure_detail'] or result['failure_reason']}")
         step_s += spent[0]
         step_cpu_s += spent[1]
+        by_task[task] = dict(wall=(sim_s - task_sim_s) / spent[0], cpu=(sim_s - task_sim_s) / spent[1])
         env.command = command
         free.append(_free_motion_rtf(env))
         env.close()
     plans = np.asarray(plans) if plans else np.array([np.nan])
+    control_hz = env.task.cell.control_hz
     return dict(
         real_time_factor=sim_s / wall_s,
+        real_time_factor_with_reset=sim_s / (wall_s + reset_s),
         real_time_factor_physics=sim_s / step_s,
+        real_time_factor_physics_gripper_closed=_grip_rtf(by_grip["closed"], control_hz),
+        real_time_factor_physics_gripper_open=_grip_rtf(by_grip["open"], control_hz),
+        real_time_factor_physics_by_task=by_task,
         real_time_factor_free_motion=float(np.mean([f[0] for f in free])),
         real_time_factor_cpu=sim_s / cpu_s,
+        real_time_factor_with_reset_cpu=sim_s / (cpu_s + reset_cpu_s),
         real_time_factor_physics_cpu=sim_s / step_cpu_s,
         real_time_factor_free_motion_cpu=float(np.mean([f[1] for f in free])),
         rrt_plan_s_median=float(np.median(plans)),
