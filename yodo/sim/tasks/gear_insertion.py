@@ -23,6 +23,7 @@ from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
 MM = 1e-3
 PASSED_DEPTH_M = 3e-3
 DEFAULT_CLEARANCE_MM = 0.1
+MAX_TOOTH_GROUP_SPAN_RAD = np.radians(30.0)
 
 
 def shaft_top_m(shaft: dict) -> float:
@@ -66,11 +67,14 @@ def merged_teeth(parts: list[np.ndarray], params: dict) -> list[np.ndarray]:
     ten separate teeth made holding a gear cost several times the arm's own stepping. The bore
     wedges, which carry the shaft clearance, stay exact. A hull spanning an angle a about the
     axis has a chord across the root circle that dips r_root (1 - cos(a / 2)) below it; a hull
-    spans at most the angle where that is one module, half the depth of the rim under the teeth.
+    spans at most the angle where that is one module, half the depth of the rim under the teeth,
+    and at most 30 degrees: pads then still meet several hulls on a coarse gear (two-tooth hulls
+    on an 18-tooth gear changed how it settled in the hand and jammed it on its 0.1 mm shaft once
+    in 20 oracle episodes).
     """
     gear = GearParams(**params)
     root_m = root_radius_mm(gear) * MM
-    max_span = 2 * np.arccos(1 - gear.module_mm * MM / root_m)
+    max_span = min(2 * np.arccos(1 - gear.module_mm * MM / root_m), MAX_TOOTH_GROUP_SPAN_RAD)
     radius = [float(np.linalg.norm(p[:, :2], axis=1).min()) for p in parts]
     teeth = [p for p, r in zip(parts, radius) if r >= root_m - 1e-6]
     rest = [p for p, r in zip(parts, radius) if r < root_m - 1e-6]
