@@ -42,6 +42,7 @@ from yodo.sim.camera import CameraConfig, sapien_pose_matrix
 from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
                            cell_physics)
 
+COLLISION_CHECK_PERIOD_S = 0.1
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
                    "spring_not_compressed", "outside", "not_released", "planning_failed",
                    "timeout")
@@ -212,8 +213,8 @@ class YodoTaskEnv(BaseEnv):
     def _finger_drive_target(self) -> float:
         return float(np.ravel(self.agent.drive_joints[-1].get_drive_target())[0])
 
-    def _before_control_step(self) -> None:
-        target = self._finger_drive_target()
+    def _before_control_step(self, finger_target: float | None = None) -> None:
+        target = self._finger_drive_target() if finger_target is None else finger_target
         if target > self._finger_target and self.release_s is None and self.gripper_touches_object():
             self.release_s = self.elapsed_s
         self._finger_target = target
@@ -221,10 +222,13 @@ class YodoTaskEnv(BaseEnv):
     def _after_control_step(self) -> None:
         """Record the first push of an arm link on the fixed cell past ``collision_force_n``.
 
-        PhysX reports the contacts of the last substep only: a sustained push shows there, a
-        blow shorter than a control period may not.
+        Looked for every ``COLLISION_CHECK_PERIOD_S``, in the contacts of the last substep
+        PhysX reports: a sustained push shows there, a blow shorter than the period may not.
+        Every control step cost as much as stepping the resting cell (a gear on the table is
+        some forty contacts to read).
         """
-        if self.collision is not None:
+        period = max(1, round(COLLISION_CHECK_PERIOD_S * self.task.cell.control_hz))
+        if self.collision is not None or (int(self.elapsed_steps.item()) + 1) % period:
             return
         dt = self.scene.px.timestep
         for contact in self._scene.physx_system.get_contacts():
@@ -380,7 +384,7 @@ class YodoTaskEnv(BaseEnv):
         for joint in joints[len(ARM_JOINTS):]:
             joint.set_drive_target(float(opening_half_m))
         self._last_command = (q, float(opening_half_m))
-        self._before_control_step()
+        self._before_control_step(float(opening_half_m))
         for _ in range(self._sim_steps_per_control):
             self.scene.px.step()
         self._after_control_step()
