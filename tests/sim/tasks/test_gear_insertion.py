@@ -8,7 +8,7 @@ from scipy.spatial import Delaunay
 
 from yodo.sim.actors import build_actor, load_part_vertices
 from yodo.sim.physics import make_scene
-from yodo.sim.tasks.gear_insertion import merged_teeth
+from yodo.sim.tasks.gear_insertion import MIN_TEETH_TO_MERGE, merged_teeth
 
 
 def _parts(root, gear):
@@ -20,8 +20,10 @@ def test_merged_teeth_keep_the_bore_and_cover_every_tooth(built_assets):
     for gear in m["instances"]:
         parts = _parts(root, gear)
         merged = merged_teeth(parts, gear["params"])
-        if gear["params"]["teeth"] >= 30:  # fine teeth: several to a hull
+        if gear["params"]["teeth"] >= MIN_TEETH_TO_MERGE:  # fine teeth: several to a hull
             assert len(merged) < len(parts), gear["name"]
+        else:
+            assert all(p is q for p, q in zip(parts, merged)), gear["name"]
         radius = lambda p: np.linalg.norm(p[:, :2], axis=1)  # noqa: E731
         # The parts nearest the axis (the bore wedges) pass through untouched.
         bore = min(radius(p).min() for p in parts)
@@ -37,7 +39,7 @@ def test_merged_teeth_keep_the_bore_and_cover_every_tooth(built_assets):
 
 def test_a_coarse_gear_has_the_exact_gears_mass(built_assets):
     root, m = built_assets["gear"]
-    gear = next(g for g in m["instances"] if g["params"]["teeth"] >= 30)
+    gear = next(g for g in m["instances"] if g["params"]["teeth"] >= MIN_TEETH_TO_MERGE)
     scene = make_scene()
     exact = build_actor(scene, root, gear, name="exact")
     coarse = build_actor(scene, root, gear, name="coarse",

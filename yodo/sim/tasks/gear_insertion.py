@@ -24,6 +24,7 @@ MM = 1e-3
 PASSED_DEPTH_M = 3e-3
 DEFAULT_CLEARANCE_MM = 0.1
 MAX_TOOTH_GROUP_SPAN_RAD = np.radians(30.0)
+MIN_TEETH_TO_MERGE = 30
 
 
 def shaft_top_m(shaft: dict) -> float:
@@ -68,11 +69,14 @@ def merged_teeth(parts: list[np.ndarray], params: dict) -> list[np.ndarray]:
     wedges, which carry the shaft clearance, stay exact. A hull spanning an angle a about the
     axis has a chord across the root circle that dips r_root (1 - cos(a / 2)) below it; a hull
     spans at most the angle where that is one module, half the depth of the rim under the teeth,
-    and at most 30 degrees: pads then still meet several hulls on a coarse gear (two-tooth hulls
-    on an 18-tooth gear changed how it settled in the hand and jammed it on its 0.1 mm shaft once
-    in 20 oracle episodes).
+    and at most 30 degrees. Gears with fewer than ``MIN_TEETH_TO_MERGE`` teeth keep them exact:
+    there a pad spans only two or three teeth, the few hulls there are to save buy little, and
+    the hulls changed how a gear settled in the hand: gear2 (24 teeth) or gear3 (18) then jammed
+    on its 0.1 mm shaft in one of 20 oracle episodes that pass with exact teeth.
     """
     gear = GearParams(**params)
+    if gear.teeth < MIN_TEETH_TO_MERGE:
+        return list(parts)
     root_m = root_radius_mm(gear) * MM
     max_span = min(2 * np.arccos(1 - gear.module_mm * MM / root_m), MAX_TOOTH_GROUP_SPAN_RAD)
     radius = [float(np.linalg.norm(p[:, :2], axis=1).min()) for p in parts]
