@@ -12,3 +12,4 @@ batch_size: 50
 lr: 0.01
 lr_milestones: [0.5, 0.8]
 device: cuda
+polarity_epochs: 10

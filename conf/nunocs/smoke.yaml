@@ -8,3 +8,5 @@ num_samples: 200
 val_fraction: 0.1
 epochs: 2
 batch_size: 50
+polarity_epochs: 1
+polarity_end_points: 32

@@ -165,9 +165,13 @@ def finger_meshes(spec: "ObjectSpec") -> list[trimesh.Trimesh]:
     return [trimesh.creation.box(extents=ext) for _ in range(2)]
 
 
+PALM = (0.02, 0.07, 0.06)  # thickness (along the push), width, height (m)
+HAND_FINGER_RADIUS = 0.008
+
+
 def hand_meshes() -> list[trimesh.Trimesh]:
-    palm = trimesh.creation.box(extents=(0.02, 0.07, 0.06))
-    finger = trimesh.creation.capsule(height=0.05, radius=0.008)
+    palm = trimesh.creation.box(extents=PALM)
+    finger = trimesh.creation.capsule(height=0.05, radius=HAND_FINGER_RADIUS)
     return [palm, finger]
 
 
@@ -177,13 +181,18 @@ def occluder_poses(spec: ObjectSpec, motion: str, s: float, T_obj: np.ndarray,
     if motion == "push":
         d = np.array([math.cos(rng_params["push_dir"]), math.sin(rng_params["push_dir"]), 0.0])
         yaw = math.atan2(d[1], d[0])
-        # The hand stands behind the object along the push, approaches, pushes, retreats.
+        # The hand stands behind the object along the push, approaches, pushes, retreats. Its
+        # palm stops 2 mm short of the object's own surface (how far the object reaches towards
+        # it at this pose, not a radius: a cell lying along the push reaches much further), and
+        # its finger lies over the object's top: nothing of the hand is ever inside the object.
         approach = 1.0 - phase(s, 0.15, 0.34) + phase(s, 0.62, 0.8) * 2.0
-        c = T_obj[:3, 3].copy()
+        v = trimesh.transform_points(spec.mesh.vertices, T_obj)
+        c = 0.5 * (v.min(axis=0) + v.max(axis=0))
         c[2] = 0.0
-        gap = spec.radius + 0.012 + 0.12 * approach
+        reach = float(((v - c) @ -d).max())
+        gap = reach + PALM[0] / 2 + 0.002 + 0.12 * approach
         palm = pose(c - d * gap + np.array([0, 0, 0.035]), rot((0, 0, 1), yaw))
-        finger = pose(c - d * (gap - 0.02) + np.array([0.0, 0.0, 0.012]),
+        finger = pose(c - d * (gap - 0.02) + np.array([0.0, 0.0, v[:, 2].max() + HAND_FINGER_RADIUS + 0.002]),
                       rot((0, 0, 1), yaw) @ rot((1, 0, 0), math.pi / 2))
         return [palm, finger]
     # Fingers close from above in the first tenth (carry) or hold throughout.
