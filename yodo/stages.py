@@ -50,6 +50,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "tracker": ("yodo.bench.tracker:run", "model-free 6-DoF tracker on synthetic RGBD sequences"),
     "nunocs": ("yodo.bench.nunocs:run", "datagen samples/s, NUNOCS training samples/s and inference ms"),
     "sim": ("yodo.bench.sim:run", "real-time factor of the full cell (oracle episodes) and RRT* plan time, one core"),
+    "receptacle": ("yodo.bench.receptacle:run", "receptacle pose from one depth image of the cell scene: mm and deg errors"),
     "planner": ("yodo.bench.planner:run", "joint-space RRT*-family plan time and success around a wall, collision-check us, IK ms"),
 }
 
