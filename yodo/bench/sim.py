@@ -9,8 +9,9 @@ every transfer needs a real plan. Figures:
   time included);
 - ``real_time_factor_with_reset``: the same with each episode's ``reset`` (ManiSkill rebuilds
   the scene for every instance: robot, object and receptacle hulls) added to its wall time;
-- ``real_time_factor_physics``: the same with only the time spent stepping the cell
-  (ManiSkill control step plus PhysX), i.e. without the oracle's planning and IK;
+- ``real_time_factor_physics``: the same with only the time spent stepping the cell (the
+  env's ``command``: drive targets written to PhysX, the PhysX substeps and the env's
+  collision/release watch), i.e. without the oracle's planning and IK;
 - ``real_time_factor_physics_gripper_closed`` / ``_open``: the physics figure split by the
   commanded gripper: closed is grasping, carrying and inserting (the object in the hand, the
   costly part), open is reaching, retreating and settling;
