@@ -1,4 +1,4 @@
-"""Closed-form similarity fit (Umeyama 1991) and Sim(3) helpers. Pure numpy.
+"""Closed-form similarity fit (Umeyama 1991), Sim(3) helpers and random rotations. Pure numpy.
 
 ``umeyama(src, dst)`` returns the (c, R, t) minimising ``sum_i w_i ||dst_i - (c R src_i + t)||^2``
 over scale c > 0, rotation R in SO(3) (never a reflection) and translation t. YODO solves the
@@ -83,3 +83,15 @@ def sim3_matrix(c: float, rot: np.ndarray, t: np.ndarray) -> np.ndarray:
 def apply_sim3(c: float, rot: np.ndarray, t: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """``c R p + t`` for each row p of ``pts`` (N, 3)."""
     return c * np.asarray(pts) @ np.asarray(rot).T + np.asarray(t)
+
+
+def random_rotations(rng: np.random.Generator, n: int, max_deg: float) -> np.ndarray:
+    """(n, 3, 3) rotations about uniformly random axes by U(0, max_deg) degrees (Rodrigues)."""
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True).clip(1e-12)
+    ang = np.radians(rng.uniform(0.0, max_deg, size=n))
+    k = np.zeros((n, 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k = k - k.transpose(0, 2, 1)
+    s, c = np.sin(ang)[:, None, None], np.cos(ang)[:, None, None]
+    return np.eye(3)[None] + s * k + (1 - c) * (k @ k)

@@ -39,7 +39,7 @@ from yodo.errors import ArtifactError, YodoError
 from yodo.geometry.similarity import DegenerateFitError, umeyama
 from yodo.nunocs.configuration_nunocs import NunocsConfig, nunocs_from_dict
 from yodo.nunocs.model import NunocsNet, decode_bins
-from yodo.nunocs.polarity import PolarityNet, upside_down_probability
+from yodo.nunocs.polarity import FLIP, PolarityNet, upside_down_probability
 
 RULE = "train_nunocs"
 CONSISTENT_AXIS_REFITS = 3  # on battery test views the axis settles after two
@@ -121,7 +121,7 @@ def as_model(net: NunocsNet, category: str = "", symmetry: dict | None = None,
 
 def _turned_over(u: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The same box turned over: a half turn about its x axis, in NUNOCS and in the pose."""
-    return np.c_[u[:, 0], 1.0 - u[:, 1], 1.0 - u[:, 2]], rot @ np.diag([1.0, -1.0, -1.0])
+    return np.c_[u[:, 0], 1.0 - u[:, 1], 1.0 - u[:, 2]], rot @ FLIP
 
 
 def _clean(cloud, cfg: NunocsConfig, limit: int = 0) -> tuple[np.ndarray, np.ndarray]:

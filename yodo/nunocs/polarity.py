@@ -4,9 +4,10 @@ The NUNOCS Net sees the cloud in the camera frame, rotated at random, and pools 
 feature; the only sign of which end of a cell is its top is the terminal nub, 1-3 % of a view's
 points, and the net turned the axis over on ~43 % of the battery test views (chance: 50 %). Once
 the fit has put the box's axis in place the question is local and easy to pose: in the fitted box
-frame, is the nub at +z or at -z? This stage answers it with a small PointNet on the cloud
-expressed in that frame, as (r, z) per point (radial distance from the axis, height along it):
-the category's symmetry about z makes anything else redundant.
+frame, is the nub at +z or at -z? This stage answers it by comparing the two ends of the box:
+one small PointNet scores the points near each end (their radius from the axis and their depth
+below the end, the category's symmetry about z making the angle redundant), and the end that
+scores higher is the top (``PolarityNet``).
 
 Training (inside ``train-nunocs``, on the same training shards) uses the ground-truth box pose
 perturbed by errors of the size the fit makes (a rotation, a shift, an extent error) and turned
@@ -24,6 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from yodo.geometry.similarity import random_rotations
 from yodo.nunocs.configuration_nunocs import NunocsConfig
 
 # Features are metric where the nub is (its height is 0.4-1.6 mm): depths below the end in units
@@ -91,8 +93,6 @@ def perturbed_boxes(camera_T_nunocs: np.ndarray, extents: np.ndarray, rng: np.ra
                     cfg: NunocsConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Ground-truth boxes (B, 4, 4), (B, 3) -> estimates with fit-sized errors, half of them
     turned over: (R (B, 3, 3), t (B, 3), extents (B, 3), upside_down (B,) bool)."""
-    from yodo.nunocs.train import random_rotations
-
     b = len(camera_T_nunocs)
     T = np.asarray(camera_T_nunocs, dtype=np.float64)
     R = T[:, :3, :3] @ random_rotations(rng, b, cfg.polarity_perturb_deg)

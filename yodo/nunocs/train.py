@@ -26,6 +26,7 @@ import torch
 
 from yodo.assets.symmetry import load_flips
 from yodo.errors import ConfigError
+from yodo.geometry.similarity import random_rotations
 from yodo.io import atomic_write_bytes, atomic_write_json
 from yodo.nunocs.configuration_nunocs import NunocsConfig, TrainNunocsConfig
 from yodo.nunocs.dataset import NunocsDataset
@@ -41,18 +42,6 @@ def lr_at(cfg: NunocsConfig, epoch: int) -> float:
     """Learning rate of 0-based ``epoch``: lr * gamma^(number of milestones reached)."""
     milestones = [max(1, int(round(f * cfg.epochs))) for f in cfg.lr_milestones]
     return cfg.lr * cfg.lr_gamma ** sum(epoch >= m for m in milestones)
-
-
-def random_rotations(rng: np.random.Generator, n: int, max_deg: float) -> np.ndarray:
-    """(n, 3, 3) rotations about uniformly random axes by U(0, max_deg) degrees (Rodrigues)."""
-    axis = rng.normal(size=(n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True).clip(1e-12)
-    ang = np.radians(rng.uniform(0.0, max_deg, size=n))
-    k = np.zeros((n, 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    k = k - k.transpose(0, 2, 1)
-    s, c = np.sin(ang)[:, None, None], np.cos(ang)[:, None, None]
-    return np.eye(3)[None] + s * k + (1 - c) * (k @ k)
 
 
 def augment(points: np.ndarray, camera_T_nunocs: np.ndarray, rng: np.random.Generator,
