@@ -35,13 +35,14 @@ def test_cooked_shapes_keep_the_clearance_exact(built_assets):
             assert abs(2 * (bore - r_shaft) - shaft["clearance_mm"] * 1e-3) < 1e-6, shaft["name"]
 
 
-def _lower_gear(root, m, gear_name, offset_m, steps=400):
+def _lower_gear(root, m, gear_name, offset_m, steps=400, contact_hull=False):
     gear = next(i for i in m["instances"] if i["name"] == gear_name)
     shaft = _shaft_for(m, gear_name, 0.1)
     top = shaft["bounds_m"][1][2]
     scene = make_scene()
     build_actor(scene, root, shaft, body_type="static")
-    g = build_actor(scene, root, gear, pose=sapien.Pose([offset_m, 0.0, top + 0.002]))
+    g = build_actor(scene, root, gear, pose=sapien.Pose([offset_m, 0.0, top + 0.002]),
+                    contact_hull=contact_hull)
     body = g.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
     # Held upright by the hand: only vertical motion is free.
     body.set_locked_motion_axes([True, True, False, True, True, True])
@@ -50,10 +51,12 @@ def _lower_gear(root, m, gear_name, offset_m, steps=400):
     return g.pose.p[2], top
 
 
-@pytest.mark.parametrize("gear_name", ["gear1", "gear5"])  # plain; hub + lightening holes
-def test_gear_slides_onto_its_0p1mm_shaft_when_aligned(built_assets, gear_name):
+# plain; hub + lightening holes; a grasped gear's contact hull must not touch the shaft
+@pytest.mark.parametrize("gear_name, contact_hull", [("gear1", False), ("gear5", False),
+                                                      ("gear5", True)])
+def test_gear_slides_onto_its_0p1mm_shaft_when_aligned(built_assets, gear_name, contact_hull):
     root, m = built_assets["gear"]
-    z, top = _lower_gear(root, m, gear_name, 0.00003)
+    z, top = _lower_gear(root, m, gear_name, 0.00003, contact_hull=contact_hull)
     assert z < top - 0.005, f"gear stopped at {z:.5f} m, shaft top {top:.5f} m"
 
 

@@ -13,8 +13,8 @@ approximation. Shaft and bore clearances survive cooking exactly (tests/sim/test
 from __future__ import annotations
 
 import functools
+import logging
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import sapien
@@ -22,11 +22,17 @@ import trimesh
 from scipy.spatial import ConvexHull
 
 from yodo.errors import ArtifactError
+from yodo.sim import contact_groups
+
+log = logging.getLogger("yodo.sim")
 
 BODY_TYPES = ("dynamic", "kinematic", "static")
 COOK_SCALE = 1e3  # metres -> millimetres for cooking
 COOK_TOLERANCE_M = 2e-6
 COOK_TOLERANCE_REL = 1e-3
+# How far the cooked contact hull may fall inside the object: far below the depth camera's noise;
+# PhysX caps a hull at 255 vertices, which shaves up to ~0.08 mm off a battery's round side.
+CONTACT_HULL_TOLERANCE_M = 1e-4
 
 
 def load_part_vertices(path: Path) -> np.ndarray:
@@ -64,20 +70,33 @@ def _mass_properties(part_keys: tuple[tuple[str, int], ...], density: float):
     return float(props.mass), props.center_mass, np.diag(props.moment_inertia).astype(np.float32)
 
 
+@functools.lru_cache(maxsize=256)
+def _hull_points(part_keys: tuple[tuple[str, int], ...]) -> np.ndarray:
+    """The vertices of the convex hull of all the parts."""
+    points = np.concatenate([_read_part(*k) for k in part_keys])
+    return points[ConvexHull(points).vertices]
+
+
+def cooking_loss_m(shape: sapien.physx.PhysxCollisionShapeConvexMesh, vertices_m: np.ndarray) -> float:
+    """How far the farthest input vertex lies outside the hull PhysX cooked (0 if none)."""
+    cooked = np.asarray(shape.get_vertices(), dtype=np.float64) / COOK_SCALE
+    if len(cooked) == len(np.unique(vertices_m, axis=0)):
+        return 0.0
+    planes = ConvexHull(cooked).equations  # signed distances to the cooked hull's facets
+    return max(0.0, float((vertices_m @ planes[:, :3].T + planes[:, 3]).max(axis=1).max()))
+
+
 def convex_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMaterial, *, density: float,
                  source: str = "part") -> sapien.physx.PhysxCollisionShapeConvexMesh:
     shape = sapien.physx.PhysxCollisionShapeConvexMesh(
         vertices=(vertices_m * COOK_SCALE).astype(np.float32),
         scale=np.full(3, 1.0 / COOK_SCALE, dtype=np.float32), material=material)
-    cooked = np.asarray(shape.get_vertices(), dtype=np.float64) / COOK_SCALE
-    if len(cooked) != len(vertices_m):
-        # Signed distance of every input vertex to the cooked hull's facet planes.
-        planes = ConvexHull(cooked).equations
-        outside = float((vertices_m @ planes[:, :3].T + planes[:, 3]).max(axis=1).max())
-        size = float(np.ptp(vertices_m, axis=0).max())
-        if outside > max(COOK_TOLERANCE_M, COOK_TOLERANCE_REL * size):
-            raise ArtifactError(f"PhysX cooked {source} into {len(cooked)} of its {len(vertices_m)} vertices, "
-                                f"losing {outside * 1e6:.1f} um of its shape; the part is not convex")
+    outside = cooking_loss_m(shape, vertices_m)
+    size = float(np.ptp(vertices_m, axis=0).max())
+    if outside > max(COOK_TOLERANCE_M, COOK_TOLERANCE_REL * size):
+        raise ArtifactError(f"PhysX cooked {source} into {len(shape.get_vertices())} of its "
+                            f"{len(vertices_m)} vertices, losing {outside * 1e6:.1f} um of its "
+                            "shape; the part is not convex")
     shape.set_density(density)
     return shape
 
@@ -100,12 +119,13 @@ def hull_proxy_shape(vertices_m: np.ndarray, material: sapien.physx.PhysxMateria
 def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, body_type: str = "dynamic",
                 density: float = 1200.0, name: str | None = None, pose: sapien.Pose | None = None,
                 material: sapien.physx.PhysxMaterial | None = None,
-                collision_parts: Callable[[list[np.ndarray]], list[np.ndarray]] | None = None
-                ) -> sapien.Entity:
+                contact_hull: bool = False) -> sapien.Entity:
     """An actor whose collision shape is the entry's exact convex parts, one convex shape each.
 
-    ``collision_parts`` maps the exact parts to the convex parts to collide with instead (a
-    coarser set where exactness buys nothing); mass and inertia still come from the exact parts.
+    ``contact_hull``: the object a cell's gripper grasps. One more shape, the parts' convex hull,
+    takes the contacts with the fingers and the table (see ``yodo.sim.contact_groups``); mass and
+    inertia still come from the exact parts. Where PhysX cannot cook the hull within
+    ``CONTACT_HULL_TOLERANCE_M`` of the parts, the parts take every contact (slower, not wrong).
     """
     if body_type not in BODY_TYPES:
         raise ValueError(f"body_type must be one of {BODY_TYPES}, got {body_type!r}")
@@ -118,14 +138,21 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
         component.kinematic = body_type == "kinematic"
     keys = tuple(_part_key(root / rel) for rel in entry["collision"])
     parts = [_read_part(*k) for k in keys]
-    sources = list(entry["collision"])
-    if collision_parts is not None:
-        shapes = collision_parts(parts)
-        sources = [f"{entry['name']} collision part {k}" for k in range(len(shapes))]
-    else:
-        shapes = parts
-    for verts, source in zip(shapes, sources):
-        component.attach(convex_shape(verts, material, density=density, source=source))
+    shapes = [convex_shape(verts, material, density=density, source=rel)
+              for verts, rel in zip(parts, entry["collision"])]
+    if contact_hull:
+        points = _hull_points(keys)
+        hull = hull_proxy_shape(points, material, density=density)
+        loss = cooking_loss_m(hull, points)
+        if loss <= CONTACT_HULL_TOLERANCE_M:
+            contact_groups.assign(shapes, "part")
+            contact_groups.assign([hull], "hull")
+            shapes.append(hull)
+        else:
+            log.info("%s: its convex hull cooks %.0f um short, so its exact parts take the "
+                     "fingers' and the table's contacts", entry["name"], loss * 1e6)
+    for shape in shapes:
+        component.attach(shape)
     if body_type == "dynamic":
         # PhysX derives mass from the cooked (millimetre, rescaled) hulls wrongly, so set it from
         # the parts: they do not overlap, so their mass properties add.

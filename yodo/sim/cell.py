@@ -36,6 +36,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 
 from yodo.robot.cell_urdf import (ARM_JOINTS, COMPLIANCE_JOINTS, FINGER_JOINTS, FINGER_LINKS,
                                   GripperSpec, cell_robot_urdf)
+from yodo.sim import contact_groups
 from yodo.sim.camera import look_at
 from yodo.sim.physics import PhysicsConfig
 
@@ -118,6 +119,8 @@ class YodoIIWAHandE(BaseAgent):
         for link in self.robot.links:
             for obj in link._objs:
                 obj.disable_gravity = True
+        for name in FINGER_LINKS:
+            contact_groups.assign(self.robot.links_map[name]._objs[0].collision_shapes, "finger")
         joints = self.robot.active_joints_map
         for name in COMPLIANCE_JOINTS:
             lateral = name in ("compliance_x", "compliance_y")
@@ -180,5 +183,9 @@ def add_static_box(scene: sapien.Scene, name: str, size, centre) -> sapien.Entit
 def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
     """The table: its top face is the world plane z = 0."""
     sz = cfg.table_size_m[2]
-    return add_static_box(scene, "table", cfg.table_size_m,
-                          (cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2))
+    table = add_static_box(scene, "table", cfg.table_size_m,
+                           (cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2))
+    contact_groups.assign(
+        table.find_component_by_type(sapien.physx.PhysxRigidStaticComponent).collision_shapes,
+        "table")
+    return table

@@ -36,6 +36,9 @@ class OracleConfig:
     insert_speed_m_s: float = 0.01  # through contact
     grasp_close_s: float = 0.6
     release_s: float = 0.4
+    # The position-controlled arm trails a moving target by ~0.75 mm at the insertion speed; let
+    # it arrive before letting go, or a cell meant to drop 0.5 mm onto its platform drops 1.25.
+    arrive_s: float = 0.2
     planner_budget_s: float = 3.0
     seed: int = 0
 
@@ -224,6 +227,7 @@ class Oracle:
             if k == servo_at:
                 self.align(world_T_rec @ wp, tolerance_m=1e-4 if servo_at == 2 else 1e-5)
                 tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        self.motion.hold(cfg.arrive_s)
         self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self._q_cmd)
         up[2, 3] += cfg.keypose_distance_m

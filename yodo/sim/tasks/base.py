@@ -102,6 +102,9 @@ class YodoTaskEnv(BaseEnv):
     SUPPORTED_OBS_MODES = ("none", "state_dict")
     category: str = ""
     task_name: str = ""
+    # Whether the fingers and the table meet the object through its convex hull
+    # (yodo.sim.contact_groups): worth it for objects of many convex parts.
+    object_contact_hull: bool = False
 
     def __init__(self, *args, task: TaskConfig | None = None, robot_uids=AGENT_UID, **kwargs):
         self.task = task or TaskConfig()
@@ -145,7 +148,7 @@ class YodoTaskEnv(BaseEnv):
         self.receptacle_actor = build_actor(scene, self._root, receptacle, body_type="static",
                                             name="receptacle")
         self.object_actor = build_actor(scene, self._root, instance, name="object",
-                                        collision_parts=self.object_collision_parts(instance))
+                                        contact_hull=self.object_contact_hull)
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
         self._hull_points = None
@@ -241,10 +244,6 @@ class YodoTaskEnv(BaseEnv):
             if force > self.task.collision_force_n:
                 self.collision = dict(link=link, body=other, force_n=force, t_s=self.elapsed_s)
                 return
-
-    def object_collision_parts(self, instance: dict):
-        """A map from the object's exact convex parts to the ones it collides with (None: exact)."""
-        return None
 
     def _load_task_extras(self, scene: sapien.Scene) -> None:
         """Extra actors of a task (the spring)."""
