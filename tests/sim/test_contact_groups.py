@@ -15,15 +15,15 @@ CELL = (1, 1)  # every shape's default groups
 
 
 @pytest.mark.parametrize("a, b, touch", [
-    ("finger", "hull", True), ("finger", "part", False), ("finger", "table", True),
-    ("table", "hull", True), ("table", "part", False), ("part", "part", True),
+    ("finger", "hull", True), ("finger", "part", False), ("finger", "support", True),
+    ("support", "hull", True), ("support", "part", False), ("part", "part", True),
     ("hull", "hull", False)])
 def test_roles(a, b, touch):
     assert collide(ROLES[a], ROLES[b]) is touch
     assert collide(ROLES[b], ROLES[a]) is touch
 
 
-@pytest.mark.parametrize("role, touch", [("finger", True), ("table", True), ("part", True),
+@pytest.mark.parametrize("role, touch", [("finger", True), ("support", True), ("part", True),
                                          ("hull", False)])
 def test_roles_against_the_rest_of_the_cell(role, touch):
     assert collide(ROLES[role], CELL) is touch

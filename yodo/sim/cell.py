@@ -187,5 +187,5 @@ def add_table(scene: sapien.Scene, cfg: CellConfig) -> sapien.Entity:
                            (cfg.table_center_xy_m[0], cfg.table_center_xy_m[1], -sz / 2))
     contact_groups.assign(
         table.find_component_by_type(sapien.physx.PhysxRigidStaticComponent).collision_shapes,
-        "table")
+        "support")
     return table

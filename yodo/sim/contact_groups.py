@@ -2,11 +2,12 @@
 
 A task's object may carry two sets of shapes (``YodoTaskEnv.object_contact_hull``, the gear):
 its exact convex parts, and one convex hull of them all (``build_actor(contact_hull=True)``).
-The fingers and the table meet only the hull; everything else (the receptacle, the obstacle, the
-arm's other links) meets only the exact parts.
+The fingers and the flat supports (the table, a shaft's base) meet only the hull; everything else
+(the shaft, the obstacle, the arm's other links) meets only the exact parts.
 
 Why the hull is enough there: a body lies in a half-space exactly when its convex hull does, so
-against the table (a plane) the hull is exact in every pose; a finger pad is a flat face pressed
+against a support's flat top wider than the object (the table; a shaft's base, wider than its
+gear) the hull is exact; a finger pad is a flat face pressed
 on the object, which meets the object where its plane meets the hull. Only a pad's edge could
 differ, where it would dip into a gap between two teeth, or pass the end of the part (where
 the hull may bridge a step, as over a cell's terminal nub). Why it pays: a gear is 50-150 convex
@@ -29,13 +30,13 @@ from typing import Iterable
 import sapien
 
 CELL = 1  # every shape not listed here: arm links, receptacle, spring, obstacle
-FLAT = 2  # the table and the finger pads
+FLAT = 2  # the flat supports and the finger pads
 PART = 4  # an exact convex part of a grasped object
 HULL = 8  # a grasped object's convex hull
 
 ROLES = {
-    "table": (FLAT, CELL | HULL),
-    "finger": (FLAT, CELL | FLAT | HULL),  # the pads touch the table too
+    "support": (FLAT, CELL | HULL),
+    "finger": (FLAT, CELL | FLAT | HULL),  # the pads touch the supports too
     "part": (PART, CELL | PART),
     "hull": (HULL, 0),
 }

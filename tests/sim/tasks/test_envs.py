@@ -52,6 +52,25 @@ def test_gear_below_the_shaft_top_succeeds_and_one_on_top_fails(make_env):
     assert env.verdict() == (False, "stuck_on_top")
 
 
+def test_a_gear_rests_on_its_shafts_base_through_its_hull(make_env):
+    from yodo.sim.contact_groups import ROLES
+
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0, options=dict(instance="gear5", clearance_mm=0.5))
+    place(env, yaw_pose(0, 0, env.episode.receptacle["params"]["base_height_mm"] * MM + 1e-3, 0.3))
+    env.hold(0.5)
+    gear = env.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+    shaft = env.receptacle_actor.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+    role = {s: tuple(s.get_collision_groups()[:2]) for s in (*gear.collision_shapes, *shaft.collision_shapes)}
+    assert sorted(role[s] for s in shaft.collision_shapes) == [(1, 1), ROLES["support"]]
+    touching = [c for c in env._scene.physx_system.get_contacts()
+                if {gear, shaft} == set(c.bodies) and any(np.linalg.norm(p.impulse) > 0 for p in c.points)]
+    on_base = [c for c in touching if any(role[s] == ROLES["support"] for s in c.shapes)]
+    assert on_base and all(any(role[s] == ROLES["hull"] for s in c.shapes) for c in on_base)
+    assert all(role[s] != ROLES["hull"] for c in touching if c not in on_base for s in c.shapes)
+    assert env.verdict() == (True, "")
+
+
 def test_every_clearance_of_a_gear_has_a_shaft(make_env):
     env = make_env("YODO-GearInsertion-v1")
     for clearance in (0.1, 0.5, 5.0):

@@ -12,9 +12,11 @@ it does not count.
 from __future__ import annotations
 
 import numpy as np
+import sapien
 from mani_skill.utils.registration import register_env
 
 from yodo.errors import YodoError
+from yodo.sim import contact_groups
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
 
@@ -76,6 +78,19 @@ class GearInsertionEnv(YodoTaskEnv):
 
     def object_start_pose(self, xy, yaw) -> np.ndarray:
         return yaw_pose(xy[0], xy[1], -self.episode.instance["bounds_m"][0][2], yaw)
+
+    def _load_task_extras(self, scene) -> None:
+        """The shaft's base is a flat support for the gear's hull (yodo.sim.contact_groups): a
+        gear resting on it, or lowered to just above it, meets it with one shape instead of
+        every part of its underside. The shaft itself meets the exact bore."""
+        shaft = self.episode.receptacle
+        base_top = shaft["params"]["base_height_mm"] * MM
+        if shaft["params"]["base_diameter_mm"] <= 2 * np.max(np.abs(self.episode.instance["bounds_m"])):
+            return  # a base narrower than the gear is no plane to it
+        body = self.receptacle_actor.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+        base = [s for s in body.collision_shapes
+                if (np.asarray(s.get_vertices())[:, 2] * s.get_scale()[2]).max() <= base_top + 1e-6]
+        contact_groups.assign(base, "support")
 
     def state_verdict(self) -> tuple[bool, str]:
         return gear_verdict(self.object_in_receptacle_frame(), self.episode.instance,
