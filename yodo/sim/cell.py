@@ -19,7 +19,14 @@ contact offset 1 mm, friction 0.5 and SAT contacts, as in ``yodo.sim.physics`` (
 why), but a 4 ms step. Measured with the oracle: at 4 ms a gear still slides over its 0.1 mm
 shaft (the 1 mm contact offset generates contacts before touch), and the cell runs about four
 times faster than at 1 ms. Fewer iterations (12) at 4 ms let the thinnest gear slip out of the
-grasp while the arm swings it; 20 hold it.
+grasp while the arm swings it; 20 hold it. Larger steps fail the oracle: at 6.7 ms 6 of 8
+episodes at 0.1 mm pass, at 10 ms 2 of 4 (the held gear tilts, the wrist meets the table); at
+5 ms 8 of 8 pass but the cell is only 20 % faster. With the gear's convex hull (below), 12 and 10
+object iterations lose 2 and 3 of 20 episodes at 0.1 mm and are no faster.
+
+Contact roles (``yodo.sim.contact_groups``): the fingers and the flat supports (the table, a
+shaft's base) meet a gear through its convex hull, the shaft meets its exact bore. Holding a
+gear then costs half as much per step (a pad's face on a hull, not on dozens of teeth).
 """
 
 from __future__ import annotations
