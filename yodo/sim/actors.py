@@ -70,17 +70,29 @@ def _mass_properties(part_keys: tuple[tuple[str, int], ...], density: float):
     return float(props.mass), props.center_mass, np.diag(props.moment_inertia).astype(np.float32)
 
 
+def _part_keys(manifest_dir: str | Path, entry: dict) -> tuple[tuple[str, int], ...]:
+    return tuple(_part_key(Path(manifest_dir) / rel) for rel in entry["collision"])
+
+
+def hull_vertices(manifest_dir: str | Path, entry: dict) -> np.ndarray:
+    """The vertices of the convex hull of an entry's collision parts, in its own frame
+    (read-only: shared by every episode's rebuild)."""
+    return _hull_points(_part_keys(manifest_dir, entry))
+
+
 @functools.lru_cache(maxsize=256)
 def _hull_points(part_keys: tuple[tuple[str, int], ...]) -> np.ndarray:
-    """The vertices of the convex hull of all the parts."""
     points = np.concatenate([_read_part(*k) for k in part_keys])
-    return points[ConvexHull(points).vertices]
+    hull = points[ConvexHull(points).vertices]
+    hull.setflags(write=False)
+    return hull
 
 
 def cooking_loss_m(shape: sapien.physx.PhysxCollisionShapeConvexMesh, vertices_m: np.ndarray) -> float:
-    """How far the farthest input vertex lies outside the hull PhysX cooked (0 if none)."""
+    """How far the farthest of the distinct ``vertices_m`` lies outside the hull PhysX cooked
+    (0 if it kept them all)."""
     cooked = np.asarray(shape.get_vertices(), dtype=np.float64) / COOK_SCALE
-    if len(cooked) == len(np.unique(vertices_m, axis=0)):
+    if len(cooked) == len(vertices_m):
         return 0.0
     planes = ConvexHull(cooked).equations  # signed distances to the cooked hull's facets
     return max(0.0, float((vertices_m @ planes[:, :3].T + planes[:, 3]).max(axis=1).max()))
@@ -123,8 +135,8 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
     """An actor whose collision shape is the entry's exact convex parts, one convex shape each.
 
     ``contact_hull``: the object a cell's gripper grasps. One more shape, the parts' convex hull,
-    takes the contacts with the fingers and the table (see ``yodo.sim.contact_groups``); mass and
-    inertia still come from the exact parts. Where PhysX cannot cook the hull within
+    takes the contacts with the fingers and the flat supports (see ``yodo.sim.contact_groups``);
+    mass and inertia still come from the exact parts. Where PhysX cannot cook the hull within
     ``CONTACT_HULL_TOLERANCE_M`` of the parts, the parts take every contact (slower, not wrong).
     """
     if body_type not in BODY_TYPES:
@@ -136,7 +148,7 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
     else:
         component = sapien.physx.PhysxRigidDynamicComponent()
         component.kinematic = body_type == "kinematic"
-    keys = tuple(_part_key(root / rel) for rel in entry["collision"])
+    keys = _part_keys(root, entry)
     parts = [_read_part(*k) for k in keys]
     shapes = [convex_shape(verts, material, density=density, source=rel)
               for verts, rel in zip(parts, entry["collision"])]
@@ -150,7 +162,7 @@ def build_actor(scene: sapien.Scene, manifest_dir: str | Path, entry: dict, *, b
             shapes.append(hull)
         else:
             log.info("%s: its convex hull cooks %.0f um short, so its exact parts take the "
-                     "fingers' and the table's contacts", entry["name"], loss * 1e6)
+                     "fingers' and the supports' contacts", entry["name"], loss * 1e6)
     for shape in shapes:
         component.attach(shape)
     if body_type == "dynamic":

@@ -37,7 +37,7 @@ from yodo.io import read_json
 from yodo.observation import Observation
 from yodo.planning.motion import pose
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
-from yodo.sim.actors import build_actor, load_part_vertices
+from yodo.sim.actors import build_actor, hull_vertices
 from yodo.sim.camera import CameraConfig, sapien_pose_matrix
 from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
                            cell_physics)
@@ -102,7 +102,7 @@ class YodoTaskEnv(BaseEnv):
     SUPPORTED_OBS_MODES = ("none", "state_dict")
     category: str = ""
     task_name: str = ""
-    # Whether the fingers and the table meet the object through its convex hull
+    # Whether the fingers and the flat supports meet the object through its convex hull
     # (yodo.sim.contact_groups): worth it for objects of many convex parts.
     object_contact_hull: bool = False
 
@@ -151,7 +151,6 @@ class YodoTaskEnv(BaseEnv):
                                         contact_hull=self.object_contact_hull)
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
-        self._hull_points = None
         self._receptacle_hulls = None
         self._load_task_extras(scene)
 
@@ -353,11 +352,8 @@ class YodoTaskEnv(BaseEnv):
         return out
 
     def object_hull_points(self) -> np.ndarray:
-        """Vertices of the object's collision parts in its own frame (for exact extents)."""
-        if self._hull_points is None:
-            self._hull_points = np.concatenate(
-                [load_part_vertices(self._root / rel) for rel in self.episode.instance["collision"]])
-        return self._hull_points
+        """Vertices of the object's collision hull in its own frame (for exact extents)."""
+        return hull_vertices(self._root, self.episode.instance)
 
     def object_mesh(self) -> trimesh.Trimesh:
         """The object's render mesh in its own frame (ground truth: oracle and scoring only)."""
