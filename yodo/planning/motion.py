@@ -20,6 +20,16 @@ from yodo.robot.collision import CollisionChecker
 from yodo.robot.kinematics import ArmModel, IKConfig
 
 
+# Knot spacing of ``ArmMotion.move_line``: TCP travel and turn, and control steps.
+LINE_KNOT_M = 0.005
+LINE_KNOT_RAD = 0.05
+LINE_KNOT_STEPS = 10
+# Knots are few, so each is solved ten times tighter than a plain IK query: the joints between
+# them then follow the line to micrometres.
+LINE_KNOT_IK = IKConfig(position_tolerance_m=1e-5, rotation_tolerance_rad=1e-4, restarts=0,
+                        max_iterations=150)
+
+
 class MotionFailure(Exception):
     """A motion that cannot be made; ``reason`` is a trial failure reason (planning_failed)."""
 
@@ -60,8 +70,8 @@ class ArmMotion:
             self.send(self.q)
 
     def ik(self, world_T_tcp, q_seed, *, checker: CollisionChecker | None = None,
-           restarts: int = 0):
-        cfg = IKConfig(restarts=restarts, max_iterations=150)
+           restarts: int = 0, config: IKConfig | None = None):
+        cfg = config or IKConfig(restarts=restarts, max_iterations=150)
         if checker is None:
             return self.arm.ik(world_T_tcp, q_seed=q_seed, seed=self.seed, config=cfg)
         return checker.ik_collision_free(world_T_tcp, q_seed=q_seed, seed=self.seed, config=cfg)
@@ -86,25 +96,38 @@ class ArmMotion:
             self.send(q)
 
     def move_line(self, world_T_tcp, speed: float) -> None:
-        """Straight-line Cartesian motion of the TCP, each step solved by damped least squares
-        from the last (the Jacobian steering of the paper's insertion phase)."""
+        """Straight-line Cartesian motion of the TCP (the Jacobian steering of the paper's
+        insertion phase): damped least squares solves knots along the line, each from the
+        last, and the control steps between knots interpolate the joints.
+
+        Knots lie at most ``LINE_KNOT_M`` / ``LINE_KNOT_RAD`` and ``LINE_KNOT_STEPS`` control
+        steps apart. Between two knots that close the joint-space chord leaves the line by a
+        second-order term of a few micrometres (``tests/planning/test_motion.py`` bounds it),
+        and solving every control step instead cost as much as the rest of the oracle's
+        motions together.
+        """
         start = self.arm.fk(self.q)
         dist = np.linalg.norm(world_T_tcp[:3, 3] - start[:3, 3])
         ang = Rotation.from_matrix(start[:3, :3].T @ world_T_tcp[:3, :3]).magnitude()
         steps = max(1, int(np.ceil(max(dist / speed, ang / 0.5) / self.control_period_s)))
+        knots = int(min(steps, max(np.ceil(dist / LINE_KNOT_M), np.ceil(ang / LINE_KNOT_RAD),
+                                   np.ceil(steps / LINE_KNOT_STEPS), 1)))
         slerp = Slerp([0, 1], Rotation.from_matrix([start[:3, :3], world_T_tcp[:3, :3]]))
-        # All steps' orientations at once: one scipy call per step costs as much as its IK.
-        rotations = slerp(np.arange(1, steps + 1) / steps).as_matrix()
-        q = self.q
-        for k in range(1, steps + 1):
-            s = k / steps
-            target = pose(rotations[k - 1], (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
-            res = self.ik(target, q)
+        # All knots' orientations at once: one scipy call per knot costs as much as its IK.
+        rotations = slerp(np.arange(1, knots + 1) / knots).as_matrix()
+        q_from, s_from, k = self.q, 0.0, 0
+        for j in range(1, knots + 1):
+            s = j / knots
+            target = pose(rotations[j - 1], (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
+            res = self.ik(target, q_from, config=LINE_KNOT_IK)
             if not res.success:
-                self._finish_in_joint_space(world_T_tcp, q, steps - k + 1)
+                self._finish_in_joint_space(world_T_tcp, self.q, steps - k)
                 return
-            q = res.q
-            self.send(q)
+            last = steps if j == knots else int(np.floor(s * steps + 1e-9))
+            for k in range(k + 1, last + 1):
+                u = (k / steps - s_from) / (s - s_from)
+                self.send((1 - u) * q_from + u * res.q)
+            q_from, s_from = res.q, s
 
     def _finish_in_joint_space(self, world_T_tcp, q, steps: int) -> None:
         """Where the straight line runs into a joint limit, interpolate the joints instead to

@@ -21,7 +21,10 @@ When it stops: both are anytime, so a query ends at the first of
 - ``refine_iterations`` planner iterations after the first solution (refinement has
   diminishing returns; the shortcutting that follows removes most of the remaining detour).
   An iteration is one evaluation of the termination condition: one RRT* extension, or one
-  round of AORRTC's search.
+  round of AORRTC's search. Ten, not fifty: over the oracle's transfers across the wall (12
+  plans) fifty made each plan 2.6 times slower (0.22 s against 0.08 s, four fifths of it
+  collision checks) for paths 2.5 % shorter after shortcutting; on ``yodo bench planner`` the
+  median path was the same.
 The last two are counted, not timed, so a seeded query that stops on them returns the same
 path on any machine. If the straight segment itself is free it is returned at once: it is the
 optimal path.
@@ -59,7 +62,7 @@ class PlannerConfig:
     algorithm: str = "aorrtc"  # or "rrtstar"; see the module doc
     time_budget_s: float = 3.0
     cost_factor: float = 1.25
-    refine_iterations: int = 50
+    refine_iterations: int = 10
     range_rad: float = 0.4  # longest tree extension, joint-space L2 distance
     resolution_rad: float = 0.02  # joint-space L2 step between checked states of a motion
     goal_bias: float = 0.05  # RRT* only

@@ -99,7 +99,7 @@ class Obstacle:
         if self.kind == "cylinder":
             return coal.Cylinder(*self.size)
         if self.kind == "convex":
-            return convex_hull_shape(self.mesh.vertices, self.mesh.faces)
+            return _mesh_hull(self.mesh)
         raise YodoError(f"obstacle {self.name!r}: unknown kind {self.kind!r}")
 
 
@@ -110,9 +110,13 @@ def _positive(name: str, values, n: int) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
-# Link hulls per arm: qhull over the link meshes is most of a checker's construction, and a
-# policy builds a checker per grasp candidate or attached object.
+# What a checker needs of its arm alone (link hulls, self-collision pairs), per arm: qhull over
+# the link meshes is most of a checker's construction, and a policy builds a checker per grasp
+# candidate or attached object.
 _HULLS: "weakref.WeakKeyDictionary[ArmModel, list]" = weakref.WeakKeyDictionary()
+_SELF_PAIRS: "weakref.WeakKeyDictionary[ArmModel, list]" = weakref.WeakKeyDictionary()
+# Obstacle hulls per mesh: an episode's receptacle is one mesh, in every checker of the episode.
+_MESH_HULLS: "weakref.WeakKeyDictionary[trimesh.Trimesh, object]" = weakref.WeakKeyDictionary()
 
 
 def _link_hulls(arm: ArmModel) -> list:
@@ -121,6 +125,14 @@ def _link_hulls(arm: ArmModel) -> list:
         _HULLS[arm] = [(g, convex_hull_shape(geometry_mesh(g).vertices))
                        for g in arm.collision_model.geometryObjects]
     return _HULLS[arm]
+
+
+def _mesh_hull(mesh: trimesh.Trimesh):
+    """The coal Convex hull of a mesh, cached while the mesh lives (meshes are not mutated)."""
+    hull = _MESH_HULLS.get(mesh)
+    if hull is None:
+        hull = _MESH_HULLS[mesh] = convex_hull_shape(mesh.vertices, mesh.faces)
+    return hull
 
 
 def _checked(obstacles) -> tuple[Obstacle, ...]:
@@ -153,7 +165,9 @@ class CollisionChecker:
         self._attached: tuple[trimesh.Trimesh, np.ndarray] | None = None
         self._data = arm.model.createData()
         self._link_shapes = _link_hulls(arm)
-        self._self_pairs = self._self_collision_pairs()
+        if arm not in _SELF_PAIRS:
+            _SELF_PAIRS[arm] = self._self_collision_pairs()
+        self._self_pairs = _SELF_PAIRS[arm]
         self._build()
 
     # --- what the checker holds -------------------------------------------------------------
@@ -266,7 +280,7 @@ class CollisionChecker:
             placement = tcp.placement * pin.SE3(tcp_T_object[:3, :3], tcp_T_object[:3, 3])
             held = geom.addGeometryObject(pin.GeometryObject(
                 ATTACHED, tcp.parentJoint, fid, placement,
-                convex_hull_shape(mesh.vertices, mesh.faces)))
+                _mesh_hull(mesh)))
             gripper = {i for i in links
                        if model.frames[self._link_shapes[i][0].parentFrame].name in GRIPPER_LINKS}
             pairs += [(i, held) for i in links if i not in gripper]

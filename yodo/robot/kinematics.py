@@ -20,6 +20,7 @@ linear velocity of the frame's origin and the angular velocity, both in world ax
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from typing import Callable
@@ -108,6 +109,7 @@ class RobotModel:
         self._pin = pin
         self.urdf_path = urdf_path
         self.model = model
+        self._q_shape = (int(model.nq),)
         self._data = model.createData()
         self._geom = geom
         self._gdata = pin.GeometryData(geom)
@@ -132,9 +134,11 @@ class RobotModel:
     def check_q(self, q) -> np.ndarray:
         """q as a float64 vector of nq finite values, or a YodoError."""
         q = np.asarray(q, np.float64).reshape(-1)
-        if q.shape != (self.nq,):
+        if q.shape != self._q_shape:
             raise YodoError(f"joint positions: expected {self.nq} values, got shape {q.shape}")
-        if not np.isfinite(q).all():
+        # One sum instead of isfinite().all(): planners call this per collision check, and a
+        # NaN or infinity anywhere makes the sum non-finite.
+        if not math.isfinite(q.sum()):
             raise YodoError(f"joint positions: not finite: {q}")
         return q
 
@@ -318,16 +322,23 @@ class ArmModel(RobotModel):
         return IKResult(best[1], False, best[2], best[3], iterations, cfg.restarts + 1)
 
     def _dls(self, q, fid, target, cfg: IKConfig, lo, hi):
-        """One damped least-squares descent from q: (q, position error, rotation error, steps)."""
+        """One damped least-squares descent from q: (q, position error, rotation error, steps).
+
+        Written for the interpreter's sake (LAPACK's SPD solve, no temporaries it can avoid):
+        policies and planners run thousands of these steps an episode.
+        """
+        from scipy.linalg.lapack import dposv
+
         pin = self._pin
         model, data = self.model, self._data
+        damping = cfg.damping * np.eye(6)
         history = []
         for step in range(1, cfg.max_iterations + 1):
             pin.forwardKinematics(model, data, q)
             frame_M_target = pin.updateFramePlacement(model, data, fid).actInv(target)
             err = pin.log6(frame_M_target).vector  # twist taking the frame to the target, local
-            pos_err = float(np.linalg.norm(frame_M_target.translation))
-            rot_err = float(np.linalg.norm(err[3:]))
+            t, w = frame_M_target.translation, err[3:]
+            pos_err, rot_err = math.sqrt(t @ t), math.sqrt(w @ w)
             if pos_err < cfg.position_tolerance_m and rot_err < cfg.rotation_tolerance_rad:
                 return q, pos_err, rot_err, step - 1
             history.append(pos_err + rot_err)
@@ -336,9 +347,10 @@ class ArmModel(RobotModel):
                 break
             J = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL)
             J = pin.Jlog6(frame_M_target.inverse()) @ J  # d log6 / dq of the frame-to-target error
-            dq = J.T @ np.linalg.solve(J @ J.T + cfg.damping * np.eye(6), err)
-            scale = np.abs(dq).max() / cfg.max_step_rad
-            q = np.clip(q + (dq / scale if scale > 1 else dq), lo, hi)
+            _, x, info = dposv(J @ J.T + damping, err)  # J J^T + damping is SPD
+            dq = J.T @ (x if info == 0 else np.linalg.solve(J @ J.T + damping, err))
+            scale = max(dq.max(), -dq.min()) / cfg.max_step_rad
+            q = np.minimum(np.maximum(q + (dq / scale if scale > 1 else dq), lo), hi)
         pin.forwardKinematics(model, data, q)
         frame_M_target = pin.updateFramePlacement(model, data, fid).actInv(target)
         return (q, float(np.linalg.norm(frame_M_target.translation)),

@@ -11,6 +11,12 @@
   ``gripper_stiffness`` x its opening, and the two forces only balance when the object sits
   midway between the fingers. That centring is what the real gripper's rack-and-pinion coupling
   does; with saturated forces the grasped object drifts sideways between the fingers.
+- The grip is set per task, as the real gripper's force is per application: 1000 N/m for the
+  gears (21 N on a 42 mm gear), 3000 N/m for the cells (16 N on an AAA cell, 51 N on a D cell).
+  One setting cannot serve both. A light part squeezed hard between two articulation links is
+  a stiff mass ratio for the solver: a 6 mm, 11 g gear crept 2-3 mm and tilted in a 63 N grip
+  over one transfer, and 6 of 12 of its transfers across the wall failed (none at 21 N). An AAA
+  cell pushing the tray's spring needs its 16 N: at 5 N every assembly failed.
 - The table top is the plane z = 0 of the world, which is also the robot's base frame.
 - The camera is statically mounted; ``world_T_camera`` is its calibration to the robot base.
 
@@ -61,7 +67,9 @@ class CellConfig:
     arm_damping: float = 500.0  # near critical; more lags the targets (targets carry no velocity)
     arm_force_limit: float = 300.0
     arm_solver_position_iterations: int = 8
-    gripper_stiffness: float = 3000.0  # N / m: 63 N on a 42 mm gear, 16 N on an AAA cell
+    # N / m; None: the task's setting (``YodoTaskEnv.gripper_stiffness``), as an integrator sets a
+    # gripper's force for the parts of an application.
+    gripper_stiffness: float | None = None
     gripper_damping: float = 60.0
     gripper_force_limit_n: float = 200.0
     # Passive compliance device: lateral N/m and tilt N m/rad springs with their dampers.
@@ -146,6 +154,9 @@ class YodoIIWAHandE(BaseAgent):
     @property
     def _controller_configs(self):
         c = self.cell
+        if c.gripper_stiffness is None:
+            raise ValueError("CellConfig.gripper_stiffness is unset: the task env sets it "
+                             "(YodoTaskEnv.gripper_stiffness) before it loads the agent")
         arm = PDJointPosControllerConfig(list(ARM_JOINTS), None, None, c.arm_stiffness,
                                          c.arm_damping, c.arm_force_limit,
                                          normalize_action=False)

@@ -227,3 +227,76 @@ def test_holding_on_past_the_time_budget_is_a_timeout(make_env):
     assert env.verdict() == (False, "timeout")  # let go after the 0.2 s budget
     env.task.time_budget_s = 0.5
     assert env.verdict() == (False, "dropped")  # in time: the cell fell to the table
+
+
+def test_a_still_cell_sleeps_and_a_new_target_wakes_it(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0)
+    link = env.agent.robot.links_map["lbr_iiwa_link_4"]._objs[0]
+    q = env.agent.arm_qpos()
+    env.hold(1.5)  # the arm settles at its targets, then holds still
+    assert link.sleeping
+    moved = q + np.array([0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+    env.command(moved, env.agent.spec.half_stroke_m)
+    assert not link.sleeping
+    env.hold(0.5)
+    np.testing.assert_allclose(env.agent.arm_qpos()[3], moved[3], atol=2e-3)
+
+
+def test_step_then_command_writes_the_targets_again(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0)
+    q = env.agent.arm_qpos()
+    opening = env.agent.spec.half_stroke_m
+    env.command(q, opening)
+    # The gym API's controller writes its own targets: the elbow bent by 0.1 rad.
+    action = np.concatenate([q + np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0]), [opening]])
+    env.step(action.astype(np.float32))
+    elbow = env.agent.drive_joints[3]
+    assert float(np.ravel(elbow.get_drive_target())[0]) == pytest.approx(q[3] + 0.1, abs=1e-6)
+    env.command(q, opening)  # the same targets as before step(): written again all the same
+    assert float(np.ravel(elbow.get_drive_target())[0]) == pytest.approx(q[3], abs=1e-6)
+
+
+def test_a_thin_gear_stays_put_in_the_hand_while_the_arm_swings(make_env):
+    """The gear task's grip must not let a light part creep: a light body squeezed hard between
+    two articulation links is a stiff mass ratio for PhysX. In this swing the 6 mm gear moved
+    1.1-1.5 mm and tilted 7-11 degrees in a 63 N grip, 0.5 mm and 3 degrees in the task's 21 N."""
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0, options=dict(instance="gear4", clearance_mm=0.5))
+    tcp = env.agent.link_pose("tcp")
+    middle = np.mean(env.episode.instance["bounds_m"], axis=0)
+    flat = np.eye(4)
+    flat[:3, 3] = tcp[:3, 3] - middle
+    env.object_actor.pose = to_sapien_pose(flat)
+    q0 = env.agent.arm_qpos()
+    for _ in range(30):
+        env.command(q0, 0.0)
+    assert env.gripper_touches_object()
+    held = np.linalg.inv(env.agent.link_pose("tcp")) @ env.object_pose
+    steps = 150  # 3 s: two swings of every joint, harder than any planned transfer
+    for k in range(steps):
+        swing = 0.4 * np.sin(2 * np.pi * k / (steps / 2)) * np.array([1, 0.5, 0.5, 0.5, 0.5, 0.5, 1])
+        env.command(q0 + swing, 0.0)
+    env.hold(0.2)
+    now = np.linalg.inv(env.agent.link_pose("tcp")) @ env.object_pose
+    assert np.linalg.norm(now[:3, 3] - held[:3, 3]) < 1e-3
+    assert np.degrees(np.arccos(np.clip(now[:3, 2] @ held[:3, 2], -1, 1))) < 5.0
+
+
+def test_the_tasks_cell_config_reaches_the_robot(make_env):
+    from yodo.sim.cell import CellConfig
+
+    def finger_stiffness(env):
+        return env.agent.robot.active_joints_map["finger_left"]._objs[0].stiffness
+
+    env = make_env("YODO-BatteryStanding-v1", cell=CellConfig(gripper_stiffness=1234.0,
+                                                              compliance_tilt_stiffness=222.0))
+    env.reset(seed=0)
+    assert finger_stiffness(env) == pytest.approx(1234.0)
+    assert env.agent.robot.active_joints_map["compliance_rx"]._objs[0].stiffness == pytest.approx(222.0)
+    # Unset, the grip is the task's: the gears' is softer than the cells'.
+    for env_id, stiffness in (("YODO-BatteryStanding-v1", 3000.0), ("YODO-GearInsertion-v1", 1000.0)):
+        env = make_env(env_id)
+        env.reset(seed=0)
+        assert finger_stiffness(env) == pytest.approx(stiffness), env_id

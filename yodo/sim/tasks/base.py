@@ -22,7 +22,7 @@ the spring's state) is read through this module and ``yodo.sim``; policies get
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +39,8 @@ from yodo.planning.motion import pose
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
 from yodo.sim.actors import build_actor, hull_vertices
 from yodo.sim.camera import CameraConfig, sapien_pose_matrix
-from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, add_static_box, add_table,
-                           cell_physics)
+from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_static_box,
+                           add_table, cell_physics)
 
 COLLISION_CHECK_PERIOD_S = 0.1
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
@@ -105,6 +105,9 @@ class YodoTaskEnv(BaseEnv):
     # Whether the fingers and the flat supports meet the object through its convex hull
     # (yodo.sim.contact_groups): worth it for objects of many convex parts.
     object_contact_hull: bool = False
+    # The grip for this task's parts, N/m per finger (CellConfig.gripper_stiffness overrides it;
+    # yodo.sim.cell says why it is per task).
+    gripper_stiffness: float = 3000.0
 
     def __init__(self, *args, task: TaskConfig | None = None, robot_uids=AGENT_UID, **kwargs):
         self.task = task or TaskConfig()
@@ -132,6 +135,12 @@ class YodoTaskEnv(BaseEnv):
         return []
 
     def _load_agent(self, options: dict):
+        # ManiSkill builds the agent from its class alone, so the class carries the cell of the
+        # env being loaded (drive gains, gripper, compliance device; set again on every reset).
+        cell = self.task.cell
+        if cell.gripper_stiffness is None:
+            cell = replace(cell, gripper_stiffness=self.gripper_stiffness)
+        YodoIIWAHandE.cell = cell
         super()._load_agent(options, sapien.Pose())
 
     def _seeded_rng(self, salt: int) -> np.random.Generator:
@@ -175,6 +184,7 @@ class YodoTaskEnv(BaseEnv):
         self.agent.robot.set_qvel(torch.zeros((1, len(qpos))))
         self._initialize_task_extras()
         self._last_command = None
+        self._drive_targets = None  # what command() last wrote (step() writes its own)
         self._camera = None  # a new scene: the camera is rebuilt on the next observe()
         self.collision: dict | None = None  # the first hard push of the arm on the cell
         self.release_s: float | None = None  # when the fingers first opened on the object
@@ -216,6 +226,11 @@ class YodoTaskEnv(BaseEnv):
         return float(np.ravel(self.agent.drive_joints[-1].get_drive_target())[0])
 
     def _before_control_step(self, finger_target: float | None = None) -> None:
+        """ManiSkill calls this from ``step`` (no finger target: its controller wrote the
+        targets, so what ``command`` last wrote is no longer what PhysX holds); ``command``
+        passes its own."""
+        if finger_target is None:
+            self._drive_targets = None
         target = self._finger_drive_target() if finger_target is None else finger_target
         if target > self._finger_target and self.release_s is None and self.gripper_touches_object():
             self.release_s = self.elapsed_s
@@ -369,17 +384,23 @@ class YodoTaskEnv(BaseEnv):
         controller straight to PhysX and steps the physics, skipping ManiSkill's per-step
         controller, observation, reward and success check, which cost several times the
         physics. ``step(action)`` remains the gym API. Runners call ``verdict()`` when needed.
+
+        Only targets that changed are written: writing one wakes the robot, and a cell that
+        holds still long enough (PhysX's sleep threshold, for 0.4 s) then sleeps, at a tenth of
+        the cost of a step, until a new target or a contact wakes it.
         """
         q = np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS))
         if not np.isfinite(q).all() or not np.isfinite(opening_half_m):
             raise YodoError(f"command: arm targets and opening must be finite, got {q}, {opening_half_m}")
+        opening = float(opening_half_m)
+        targets = np.concatenate([q, (opening, opening)])
         joints = self.agent.drive_joints
-        for joint, target in zip(joints[:len(ARM_JOINTS)], q):
-            joint.set_drive_target(float(target))
-        for joint in joints[len(ARM_JOINTS):]:
-            joint.set_drive_target(float(opening_half_m))
-        self._last_command = (q, float(opening_half_m))
-        self._before_control_step(float(opening_half_m))
+        written = self._drive_targets
+        for i in range(len(joints)) if written is None else np.flatnonzero(targets != written):
+            joints[i].set_drive_target(float(targets[i]))
+        self._drive_targets = targets
+        self._last_command = (q, opening)
+        self._before_control_step(opening)
         for _ in range(self._sim_steps_per_control):
             self.scene.px.step()
         self._after_control_step()

@@ -65,6 +65,7 @@ class GearInsertionEnv(YodoTaskEnv):
     # the terminal nub would meet a pad's edge where the cell has no material, and in 20
     # oracle episodes of assembly that slid cells in the hand (17 of 20 passed, 20 with exact).
     object_contact_hull = True
+    gripper_stiffness = 1000.0  # 21 N on a 42 mm gear: a harder grip lets the thin gears creep
 
     def select_receptacle(self, instance: dict, options: dict):
         clearance = float(options.get("clearance_mm", DEFAULT_CLEARANCE_MM))
