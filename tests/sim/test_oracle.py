@@ -25,6 +25,8 @@ def assets_dir(built_assets, tmp_path_factory):
     ("battery_assembly", dict(instance="battery5"), 3, False),
     # The descent to this grasp once swung the elbow into the wall.
     ("battery_standing", dict(instance="battery6"), 5, True),
+    # The hold re-measured at this keypose ran the way in into the wrist's limit: chosen again.
+    ("battery_standing", dict(instance="battery2"), 1817441348, True),
 ])
 def test_oracle_solves_one_episode(assets_dir, task, options, seed, obstacle):
     env = make_env(task, assets_dir=assets_dir, obstacle=obstacle)

@@ -141,22 +141,10 @@ class Oracle:
             key_tcp = world_T_rec @ waypoints[0] @ np.linalg.inv(tcp_T_obj)
             turn = Rotation.from_matrix(now.T @ key_tcp[:3, :3]).magnitude()
             options.append((turn, waypoints, key_tcp))
-        # Past the keypose the object touches the receptacle by design, so the rest of the way
-        # is only checked against the table (the wrist must stay clear of it).
-        table = CollisionChecker(self.arm, [o for o in checker.obstacles if o.name == "table"],
-                                 margin_m=0.002)
         lo, hi = self.arm.joint_limits
 
         def roomy(q) -> bool:  # the hand is re-measured later: leave room to correct
             return bool(np.all(q > lo + limit_room_rad) and np.all(q < hi - limit_room_rad))
-
-        def path_clear(q, waypoints) -> bool:
-            for wp in waypoints[1:]:
-                step = self.motion.ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
-                if not step.success or not roomy(step.q) or table.in_collision(step.q):
-                    return False
-                q = step.q
-            return True
 
         # Several arm configurations per goal: IK from the current joints first, then from
         # the keypose found before the grasp, then seeded random restarts (IK branches differ
@@ -173,10 +161,33 @@ class Oracle:
                                       config=IKConfig(restarts=0 if seed_q is not None else 1,
                                                       max_iterations=150),
                                       accept=lambda q: not checker.in_collision(q))
-                if key.success and roomy(key.q) and path_clear(key.q, waypoints):
+                if (key.success and roomy(key.q)
+                        and self._path_clear(key.q, waypoints, tcp_T_obj, limit_room_rad)):
                     self._key_q = key.q
                     return waypoints, key_tcp, key.q
         return None
+
+    @functools.cached_property
+    def _table(self) -> CollisionChecker:
+        table = [o for o in self._checker().obstacles if o.name == "table"]
+        return CollisionChecker(self.arm, table, margin_m=0.002)
+
+    def _path_clear(self, q, waypoints, tcp_T_obj, limit_room_rad: float) -> bool:
+        """Whether the insertion waypoints past the keypose are reachable from joints q, one by
+        one, with ``limit_room_rad`` to spare at every joint limit.
+
+        Past the keypose the object touches the receptacle by design, so the way is only
+        checked against the table (the wrist must stay clear of it).
+        """
+        world_T_rec, table = self.env.receptacle_pose, self._table
+        lo, hi = self.arm.joint_limits
+        for wp in waypoints[1:]:
+            step = self.motion.ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
+            if (not step.success or np.any(step.q <= lo + limit_room_rad)
+                    or np.any(step.q >= hi - limit_room_rad) or table.in_collision(step.q)):
+                return False
+            q = step.q
+        return True
 
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg
@@ -218,6 +229,18 @@ class Oracle:
         self.motion.hold(0.3)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        if not self._path_clear(self._q_cmd, waypoints, tcp_T_obj, 0.0):
+            # The hold moved during the transfer and the way in now runs into a joint limit:
+            # choose again with the hold as it is, and go there from here.
+            checker = self._checker(attached=(mesh, tcp_T_obj))
+            goal = self._goal(tcp_T_obj, checker, limit_room_rad=LIMIT_ROOM_RAD / 3)
+            if goal is None:
+                raise MotionFailure("planning_failed", "no reachable goal orientation for the "
+                                    "hold measured at the keypose")
+            waypoints, key_tcp, key_q = goal
+            self.motion.move_free(key_tcp, checker, key_q)
+            self.motion.hold(0.3)
+            tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         # Servo out the last error where it matters: before a tight fit (gear, platform), and
         # for the tray at the end of the push, where the spring deflects the compliance device.
         servo_at = 2 if env.task_name == "battery_assembly" else 1
