@@ -28,7 +28,12 @@ times faster than at 1 ms. Fewer iterations (12) at 4 ms let the thinnest gear s
 grasp while the arm swings it; 20 hold it. Larger steps fail the oracle: at 6.7 ms 6 of 8
 episodes at 0.1 mm pass, at 10 ms 2 of 4 (the held gear tilts, the wrist meets the table); at
 5 ms 8 of 8 pass but the cell is only 20 % faster. With the gear's convex hull (below), 12 and 10
-object iterations lose 2 and 3 of 20 episodes at 0.1 mm and are no faster.
+object iterations lose 2 and 3 of 20 episodes at 0.1 mm and are no faster. Re-measured with the
+per-task grip (20 episodes a setting): 5 ms lost 3 of 100 (a gear stuck on top, an arm on the
+table, a cell out of reach) for 15 % more speed; 12 iterations kept every gear but lost 3 of 20
+assemblies for 7 %; one velocity iteration dropped a gear for nothing measurable. What a step
+costs is the 16-link articulation solved at the held object's 20 iterations, with the pads'
+contacts propagated through it (a free arm at 8 iterations costs about 40 % as much).
 
 Contact roles (``yodo.sim.contact_groups``): the fingers and the flat supports (the table, a
 shaft's base) meet a gear through its convex hull, the shaft meets its exact bore. Holding a
