@@ -141,10 +141,6 @@ class Oracle:
             key_tcp = world_T_rec @ waypoints[0] @ np.linalg.inv(tcp_T_obj)
             turn = Rotation.from_matrix(now.T @ key_tcp[:3, :3]).magnitude()
             options.append((turn, waypoints, key_tcp))
-        lo, hi = self.arm.joint_limits
-
-        def roomy(q) -> bool:  # the hand is re-measured later: leave room to correct
-            return bool(np.all(q > lo + limit_room_rad) and np.all(q < hi - limit_room_rad))
 
         # Several arm configurations per goal: IK from the current joints first, then from
         # the keypose found before the grasp, then seeded random restarts (IK branches differ
@@ -161,7 +157,8 @@ class Oracle:
                                       config=IKConfig(restarts=0 if seed_q is not None else 1,
                                                       max_iterations=150),
                                       accept=lambda q: not checker.in_collision(q))
-                if (key.success and roomy(key.q)
+                # The hand is re-measured later: leave room to correct.
+                if (key.success and self._roomy(key.q, limit_room_rad)
                         and self._path_clear(key.q, waypoints, tcp_T_obj, limit_room_rad)):
                     self._key_q = key.q
                     return waypoints, key_tcp, key.q
@@ -180,14 +177,18 @@ class Oracle:
         checked against the table (the wrist must stay clear of it).
         """
         world_T_rec, table = self.env.receptacle_pose, self._table
-        lo, hi = self.arm.joint_limits
         for wp in waypoints[1:]:
             step = self.motion.ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
-            if (not step.success or np.any(step.q <= lo + limit_room_rad)
-                    or np.any(step.q >= hi - limit_room_rad) or table.in_collision(step.q)):
+            if (not step.success or not self._roomy(step.q, limit_room_rad)
+                    or table.in_collision(step.q)):
                 return False
             q = step.q
         return True
+
+    def _roomy(self, q, room_rad: float) -> bool:
+        """Whether joints q stay more than room_rad inside every joint limit."""
+        lo, hi = self.arm.joint_limits
+        return bool(np.all(q > lo + room_rad) and np.all(q < hi - room_rad))
 
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg
