@@ -142,6 +142,7 @@ class YodoTaskEnv(BaseEnv):
             cell = replace(cell, gripper_stiffness=self.gripper_stiffness)
         YodoIIWAHandE.cell = cell
         super()._load_agent(options, sapien.Pose())
+        self.agent.cell = cell  # this env's, whatever another env loads next
 
     def _seeded_rng(self, salt: int) -> np.random.Generator:
         return np.random.default_rng([int(self._episode_seed[0]), salt])
