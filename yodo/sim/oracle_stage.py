@@ -10,6 +10,8 @@ placement seeded by (seed, k), so a setting's episodes are the same on every run
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import logging
 import time
 from collections import Counter
@@ -87,6 +89,24 @@ def make_env(task: str, *, assets_dir: str, obstacle: bool = False, cell=None):
     return env.unwrapped
 
 
+@contextlib.contextmanager
+def frozen_heap():
+    """Episodes run with every object alive at entry in the permanent generation, which the
+    garbage collector skips, until exit.
+
+    The imports (torch, ManiSkill, SAPIEN, OMPL) and an env leave some 330 thousand long-lived
+    objects that every full collection scans again: 0.2 s each, about one an episode (scene
+    rebuilds and planning allocate enough to trigger one). On exit they go back to the
+    collector, so a closed env is still freed.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def run_setting(cfg: OracleStageConfig) -> dict:
     import numpy as np
 
@@ -96,31 +116,35 @@ def run_setting(cfg: OracleStageConfig) -> dict:
     tests = [e["name"] for e in env._manifest["instances"] if e["split"] == "test"]
     records = []
     t0 = time.perf_counter()
-    for k in range(cfg.episodes):
-        seed = int(np.random.SeedSequence([cfg.seed, k]).generate_state(1)[0] % 2**31)
-        options = dict(instance=tests[k % len(tests)])
-        if cfg.tolerance_mm is not None:
-            options["clearance_mm"] = cfg.tolerance_mm
-        env.reset(seed=seed, options=options)
-        oracle = Oracle(env, OracleConfig(keypose_distance_m=cfg.oracle.keypose_distance_m,
-                                          insert_speed_m_s=cfg.oracle.insert_speed_m_s,
-                                          planner_budget_s=cfg.oracle.planner_budget_s,
-                                          seed=seed))
-        result = oracle.run()
-        records.append(dict(episode=k, seed=seed, instance=options["instance"],
-                            receptacle=env.episode.receptacle["name"],
-                            clearance_mm=env.episode.receptacle.get("clearance_mm"), **result))
-        log.info("%s tol=%s episode %d/%d %s: %s%s (%.1f s sim, %.1f s wall)", cfg.task,
-                 cfg.tolerance_mm, k + 1, cfg.episodes, options["instance"],
-                 "success" if result["success"] else "failure",
-                 "" if result["success"] else f" ({result['failure_reason']})",
-                 result["sim_s"], result["wall_s"])
+    with frozen_heap():
+        for k in range(cfg.episodes):
+            seed = int(np.random.SeedSequence([cfg.seed, k]).generate_state(1)[0] % 2**31)
+            options = dict(instance=tests[k % len(tests)])
+            if cfg.tolerance_mm is not None:
+                options["clearance_mm"] = cfg.tolerance_mm
+            env.reset(seed=seed, options=options)
+            oracle = Oracle(env, OracleConfig(keypose_distance_m=cfg.oracle.keypose_distance_m,
+                                              insert_speed_m_s=cfg.oracle.insert_speed_m_s,
+                                              planner_budget_s=cfg.oracle.planner_budget_s,
+                                              seed=seed))
+            result = oracle.run()
+            records.append(dict(episode=k, seed=seed, instance=options["instance"],
+                                receptacle=env.episode.receptacle["name"],
+                                clearance_mm=env.episode.receptacle.get("clearance_mm"), **result))
+            log.info("%s tol=%s episode %d/%d %s: %s%s (%.1f s sim, %.1f s wall)", cfg.task,
+                     cfg.tolerance_mm, k + 1, cfg.episodes, options["instance"],
+                     "success" if result["success"] else "failure",
+                     "" if result["success"] else f" ({result['failure_reason']})",
+                     result["sim_s"], result["wall_s"])
     env.close()
     wall = time.perf_counter() - t0
     sim = sum(r["sim_s"] for r in records)
     return dict(task=cfg.task, tolerance_mm=cfg.tolerance_mm, obstacle=cfg.obstacle,
                 episodes=len(records), success_rate=float(np.mean([r["success"] for r in records])),
-                real_time_factor=sim / wall if wall > 0 else None, oracle=True, records=records)
+                # as `yodo bench sim` names it: the env's build and resets and the oracle's
+                # planning are in the wall time
+                real_time_factor_with_planning_and_reset=sim / wall if wall > 0 else None,
+                oracle=True, records=records)
 
 
 def run_stage(cfg: OracleStageConfig) -> None:
