@@ -22,18 +22,29 @@
 
 Physics settings (``cell_physics``): PhysX CPU, TGS with 20/2 iterations, rest offset 0,
 contact offset 1 mm, friction 0.5 and SAT contacts, as in ``yodo.sim.physics`` (see there for
-why), but a 4 ms step. Measured with the oracle: at 4 ms a gear still slides over its 0.1 mm
-shaft (the 1 mm contact offset generates contacts before touch), and the cell runs about four
-times faster than at 1 ms. Fewer iterations (12) at 4 ms let the thinnest gear slip out of the
-grasp while the arm swings it; 20 hold it. Larger steps fail the oracle: at 6.7 ms 6 of 8
-episodes at 0.1 mm pass, at 10 ms 2 of 4 (the held gear tilts, the wrist meets the table); at
-5 ms 8 of 8 pass but the cell is only 20 % faster. With the gear's convex hull (below), 12 and 10
-object iterations lose 2 and 3 of 20 episodes at 0.1 mm and are no faster. Re-measured with the
-per-task grip (20 episodes a setting): 5 ms lost 3 of 100 (a gear stuck on top, an arm on the
-table, a cell out of reach) for 15 % more speed; 12 iterations kept every gear but lost 3 of 20
-assemblies for 7 %; one velocity iteration dropped a gear for nothing measurable. What a step
-costs is the 16-link articulation solved at the held object's 20 iterations, with the pads'
-contacts propagated through it (a free arm at 8 iterations costs about 40 % as much).
+why), but a 4 ms step. At 4 ms a gear still slides over its 0.1 mm shaft (the 1 mm contact
+offset generates contacts before touch), and the cell runs about four times faster than at
+1 ms. What else was measured, with the oracle (20 seeded episodes for each of the five
+settings unless noted, with the per-task grip below; "for x %" is the stepping time saved):
+
+- larger steps: 5 ms lost 3 of 100 (a gear stuck on top, an arm on the table, a cell out of
+  reach) for 15 %. At the same iterations per simulated second: 5 ms / 25 lost 1 for 3 %,
+  6.7 ms / 33 lost 2 (a cell outside the tray, a plan) for 10-20 %, 10 ms / 50 lost 8 (gears stuck on
+  top at 0.1 mm, cells outside) for 30 %;
+- fewer iterations: 16 lost 1 for 7 %; 12 kept every gear but lost 3 of 20 assemblies for
+  7 %, and for the gears alone saves 22 % but fails 4 of 12 transfers of the thinnest gear
+  across the wall (none at 20); one velocity iteration dropped a gear for nothing measurable;
+  a free arm at 4 iterations instead of 8 lost none, for less than the noise;
+- the PGS solver at 20/2 passed 57 of 100 (dropped and stuck gears, starts in collision) and
+  was slower.
+
+Where a step's time goes (perf, a gear held in the air): half is PhysX's Featherstone solve of
+the 16-link articulation (its joints, the propagation of the pads' impulses, and TGS's
+integration at every iteration, each per link and iteration), which runs at the held object's
+20 iterations; the gear's 140 shapes' bounds and broad phase take 8 %, the contacts 5 %,
+Python 1 %. Inserting adds the bore's contacts on the shaft (about 130 points, 18 %); making
+the shaft a capsule under a polygon cap did not help, as the cap meets every bore part for
+most of the slide and the capsule adds pairs of its own.
 
 Contact roles (``yodo.sim.contact_groups``): the fingers and the flat supports (the table, a
 shaft's base) meet a gear through its convex hull, the shaft meets its exact bore. Holding a
