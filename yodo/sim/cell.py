@@ -44,7 +44,12 @@ integration at every iteration, each per link and iteration), which runs at the 
 20 iterations; the gear's 140 shapes' bounds and broad phase take 8 %, the contacts 5 %,
 Python 1 %. Inserting adds the bore's contacts on the shaft (about 130 points, 18 %); making
 the shaft a capsule under a polygon cap did not help, as the cap meets every bore part for
-most of the slide and the capsule adds pairs of its own.
+most of the slide and the capsule adds pairs of its own. The cost follows the link count, not
+the joints' degrees of freedom: awake at 20 iterations in a bare scene, the 8-link arm alone
+steps in 70-75 us, the 16-link cell in 145-200 us whether its compliance and finger joints move
+or are fixed. Holding a box, the 16-link cell took 221-237 us a substep, and a prototype with
+the arm as the only articulation, the compliance device one D6 drive joint to a rigid gripper
+body and the fingers prismatic D6 drives on it, took 127-149 us. That is the lever left.
 
 Contact roles (``yodo.sim.contact_groups``): the fingers and the flat supports (the table, a
 shaft's base) meet a gear through its convex hull, the shaft meets its exact bore. Holding a
