@@ -27,6 +27,9 @@ def assets_dir(built_assets, tmp_path_factory):
     ("battery_standing", dict(instance="battery6"), 5, True),
     # The hold re-measured at this keypose ran the way in into the wrist's limit: chosen again.
     ("battery_standing", dict(instance="battery2"), 1817441348, True),
+    # The cell's axis points at the wall: the 45 degree grasps put the wrist into it or out of
+    # reach; a 30 degree grasp stands it.
+    ("battery_standing", dict(instance="battery6"), 121999420, True),
 ])
 def test_oracle_solves_one_episode(assets_dir, task, options, seed, obstacle):
     env = make_env(task, assets_dir=assets_dir, obstacle=obstacle)

@@ -49,6 +49,9 @@ def _rot(axis: str, angle: float) -> np.ndarray:
 
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
 STANDING_TILT = np.radians(45.0)
+# Where neither 45 degree grasp can be reached: a cell whose axis points at a wall beside it
+# puts the wrist into the wall, and the other tilt out of reach.
+STANDING_TILT_FALLBACK = np.radians(30.0)
 LIMIT_ROOM_RAD = 0.15
 KEY_RESTARTS = 6
 
@@ -264,7 +267,9 @@ class Oracle:
         To stand a battery up, the hand must end with the cell's axis vertical. From a top-down
         grasp that means a horizontal gripper, whose wrist then hits the table; so the standing
         task grasps with the gripper tilted by ``STANDING_TILT`` about its closing axis (the
-        pads stay on the cell's sides) and ends tilted the other way.
+        pads stay on the cell's sides) and ends tilted the other way. Last come the grasps
+        tilted by ``STANDING_TILT_FALLBACK``: the wrist stays nearer above the cell, and the hand
+        ends tilted further the other way.
         """
         inst = self.env.episode.instance
         middle = np.mean(inst["bounds_m"], axis=0)
@@ -278,7 +283,8 @@ class Oracle:
         else:
             axis = world_T_obj[:3, 2]
             yaw = float(np.arctan2(axis[1], axis[0]))  # fingers close across the cell's axis
-        tilts = [STANDING_TILT, -STANDING_TILT] if self.env.task_name == "battery_standing" else [0.0]
+        tilts = ([STANDING_TILT, -STANDING_TILT, STANDING_TILT_FALLBACK, -STANDING_TILT_FALLBACK]
+                 if self.env.task_name == "battery_standing" else [0.0])
         out = []
         for tilt in tilts:
             # Lowest fingertip corner above the table by 1.5 mm.
