@@ -76,12 +76,13 @@ def test_smoke_dag_runs_end_to_end(workdir):
         for rule in ("datagen", "datagen_eval", "train_nunocs", "eval_nunocs"):
             assert (results / "logs" / rule / f"{category}.log").exists()
             assert (results / "benchmarks" / rule / f"{category}.tsv").exists()
-    # The privileged oracle, one seeded episode per task setting.
+    # The privileged oracle, one seeded episode per task setting, one of them across the wall.
     summary = json.loads((results / "oracle" / "summary.json").read_text())
-    rows = {(r["task"], r["tolerance_mm"]): r for r in summary["rows"]}
-    assert summary["oracle"] is True and len(rows) == 5
-    for key in (("gear_insertion", 0.1), ("gear_insertion", 0.5), ("gear_insertion", 5.0),
-                ("battery_standing", None), ("battery_assembly", None)):
+    rows = {(r["task"], r["tolerance_mm"], r["obstacle"]): r for r in summary["rows"]}
+    assert summary["oracle"] is True and len(rows) == 6
+    for key in (("gear_insertion", 0.1, False), ("gear_insertion", 0.5, False),
+                ("gear_insertion", 5.0, False), ("battery_standing", None, False),
+                ("battery_assembly", None, False), ("gear_insertion", 0.1, True)):
         assert rows[key]["episodes"] == 1 and rows[key]["success_rate"] == 1.0, rows[key]
     assert (results / "logs" / "oracle" / "summary.log").exists()
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)

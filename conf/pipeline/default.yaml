@@ -17,3 +17,8 @@ oracle:
     - {task: gear_insertion, tolerance_mm: 5.0}   # 3 mm where the gear's bore is too small for 5
     - {task: battery_standing}
     - {task: battery_assembly}
+    - {task: gear_insertion, tolerance_mm: 0.1, obstacle: true}   # the wall of the paper's Fig. 5d
+    - {task: gear_insertion, tolerance_mm: 0.5, obstacle: true}
+    - {task: gear_insertion, tolerance_mm: 5.0, obstacle: true}
+    - {task: battery_standing, obstacle: true}
+    - {task: battery_assembly, obstacle: true}

@@ -18,3 +18,4 @@ oracle:
     - {task: gear_insertion, tolerance_mm: 5.0}   # 3 mm where the gear's bore is too small for 5
     - {task: battery_standing}
     - {task: battery_assembly}
+    - {task: gear_insertion, tolerance_mm: 0.1, obstacle: true}   # the wall of the paper's Fig. 5d

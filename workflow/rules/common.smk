@@ -8,11 +8,14 @@
 
 wildcard_constraints:
     category="[a-z][a-z0-9_]*",
+    layout="open|wall",
 
 
 # The oracle's settings (config oracle.settings) as per-setting JSON paths, and each task's category.
+# layout: "wall" is the variant with a wall between the object and the receptacle (Fig. 5d).
 def oracle_setting_files():
-    return [f"{RESULTS}/oracle/settings/{s['task']}_{s.get('tolerance_mm', 'none')}.json"
+    return [f"{RESULTS}/oracle/settings/{s['task']}_{s.get('tolerance_mm', 'none')}_"
+            f"{'wall' if s.get('obstacle') else 'open'}.json"
             for s in config["oracle"]["settings"]]
 
 

@@ -5,20 +5,21 @@ rule oracle:
     input:
         lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
     output:
-        f"{RESULTS}/oracle/settings/{{task}}_{{tolerance}}.json",
+        f"{RESULTS}/oracle/settings/{{task}}_{{tolerance}}_{{layout}}.json",
     log:
-        f"{RESULTS}/logs/oracle/{{task}}_{{tolerance}}.log",
+        f"{RESULTS}/logs/oracle/{{task}}_{{tolerance}}_{{layout}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/oracle/{{task}}_{{tolerance}}.tsv"
+        f"{RESULTS}/benchmarks/oracle/{{task}}_{{tolerance}}_{{layout}}.tsv"
     params:
         tolerance=lambda w: "null" if w.tolerance == "none" else w.tolerance,
         episodes=config["oracle"]["episodes"],
         seed=config["seed"],
         assets=f"{RESULTS}/assets",
-        run_dir=lambda w: f"{RESULTS}/oracle/.hydra_run/{w.task}_{w.tolerance}",
+        obstacle=lambda w: "true" if w.layout == "wall" else "false",
+        run_dir=lambda w: f"{RESULTS}/oracle/.hydra_run/{w.task}_{w.tolerance}_{w.layout}",
     threads: 1
     shell:
-        "yodo oracle task={wildcards.task} tolerance_mm={params.tolerance} "
+        "yodo oracle task={wildcards.task} tolerance_mm={params.tolerance} obstacle={params.obstacle} "
         "episodes={params.episodes} seed={params.seed} assets_dir={params.assets} out={output} "
         "hydra.run.dir={params.run_dir} > {log} 2>&1"
 

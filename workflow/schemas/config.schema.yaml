@@ -69,6 +69,9 @@ properties:
               type: number
               exclusiveMinimum: 0
               description: gear insertion only, the shaft's diametral clearance
+            obstacle:
+              type: boolean
+              description: the variant with a wall between the object and the receptacle (Fig. 5d)
           required: [task]
     required: [episodes, settings]
 required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle]
