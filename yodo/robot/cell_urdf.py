@@ -25,6 +25,8 @@ import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
+import numpy as np
+
 from yodo.io import atomic_write_text
 
 ARM_JOINTS = tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
@@ -42,6 +44,8 @@ class GripperSpec:
     """Dimensions of the compliance device and the Hand-E-like gripper (metres, kilograms)."""
 
     compliance_height_m: float = 0.04
+    device_width_m: float = 0.07  # the device's housing, square across the flange
+    device_mass_kg: float = 0.2
     compliance_lateral_range_m: float = 0.005
     compliance_tilt_range_rad: float = 0.1
     body_size_m: tuple[float, float, float] = (0.05, 0.09, 0.09)  # x, y (closing), z (length)
@@ -56,10 +60,23 @@ class GripperSpec:
         return self.stroke_m / 2
 
     @property
+    def device_size_m(self) -> tuple[float, float, float]:
+        return (self.device_width_m, self.device_width_m, self.compliance_height_m)
+
+    @property
+    def finger_joint_z_m(self) -> float:
+        """Where the fingers' joints sit along the gripper body's z axis (its far face)."""
+        return self.body_size_m[2]
+
+    @property
+    def tcp_z_m(self) -> float:
+        """Where the TCP sits along the gripper body's z axis (the middle of the pads)."""
+        return self.finger_joint_z_m + self.finger_size_m[2] - self.pad_height_m / 2
+
+    @property
     def flange_to_tcp_m(self) -> float:
         """Distance from the flange face to the TCP along the flange's z axis (device at rest)."""
-        return (self.compliance_height_m + self.body_size_m[2] + self.finger_size_m[2]
-                - self.pad_height_m / 2)
+        return self.compliance_height_m + self.tcp_z_m
 
 
 def kuka_iiwa_urdf() -> str:
@@ -73,30 +90,39 @@ def _vec(*v: float) -> str:
     return " ".join(f"{x:.9g}" for x in v)
 
 
-def _inertial(parent: ET.Element, mass: float, size: tuple[float, float, float],
-              xyz=(0.0, 0.0, 0.0)) -> None:
+def _inertial(parent: ET.Element, boxes) -> None:
+    """The inertial of solid axis-aligned boxes [(mass, size, centre)] (principal axes stay the
+    link's)."""
+    masses = np.array([m for m, _, _ in boxes], np.float64)
+    centres = np.array([c for _, _, c in boxes], np.float64)
+    com = masses @ centres / masses.sum()
+    moments = np.zeros(3)
+    for mass, (sx, sy, sz), centre in boxes:
+        d = np.asarray(centre, np.float64) - com
+        moments += mass / 12 * np.array([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2])
+        moments += mass * (d @ d - d**2)
     inertial = ET.SubElement(parent, "inertial")
-    ET.SubElement(inertial, "origin", xyz=_vec(*xyz), rpy="0 0 0")
-    ET.SubElement(inertial, "mass", value=f"{mass:.9g}")
-    sx, sy, sz = size
-    ixx, iyy, izz = (mass / 12 * (sy**2 + sz**2), mass / 12 * (sx**2 + sz**2),
-                     mass / 12 * (sx**2 + sy**2))
+    ET.SubElement(inertial, "origin", xyz=_vec(*com), rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=f"{masses.sum():.9g}")
+    ixx, iyy, izz = moments
     ET.SubElement(inertial, "inertia", ixx=f"{ixx:.9g}", iyy=f"{iyy:.9g}", izz=f"{izz:.9g}",
                   ixy="0", ixz="0", iyz="0")
 
 
-def _box_link(robot: ET.Element, name: str, mass: float, size, xyz, *, visual: bool) -> None:
+def _box_link(robot: ET.Element, name: str, boxes, *, visual: bool) -> None:
+    """A link of solid boxes [(mass, size, centre)]."""
     link = ET.SubElement(robot, "link", name=name)
-    _inertial(link, mass, size, xyz)
-    for tag in ("collision", "visual") if visual else ("collision",):
-        el = ET.SubElement(link, tag)
-        ET.SubElement(el, "origin", xyz=_vec(*xyz), rpy="0 0 0")
-        ET.SubElement(ET.SubElement(el, "geometry"), "box", size=_vec(*size))
+    _inertial(link, boxes)
+    for _, size, centre in boxes:
+        for tag in ("collision", "visual") if visual else ("collision",):
+            el = ET.SubElement(link, tag)
+            ET.SubElement(el, "origin", xyz=_vec(*centre), rpy="0 0 0")
+            ET.SubElement(ET.SubElement(el, "geometry"), "box", size=_vec(*size))
 
 
 def _empty_link(robot: ET.Element, name: str, mass: float = 0.01) -> None:
     # PhysX needs a positive mass on every articulation link, even a frame-only one.
-    _inertial(ET.SubElement(robot, "link", name=name), mass, (0.01, 0.01, 0.01))
+    _inertial(ET.SubElement(robot, "link", name=name), [(mass, (0.01, 0.01, 0.01), (0, 0, 0))])
 
 
 def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, *, xyz=(0, 0, 0),
@@ -113,13 +139,35 @@ def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, *, 
                       effort=f"{effort:.9g}", velocity=f"{velocity:.9g}")
 
 
-def cell_robot_xml(spec: GripperSpec | None = None, *, visual: bool = False) -> str:
-    """The URDF text of arm + compliance device + gripper.
+PARTS = ("cell", "arm", "hand")
+
+
+def cell_robot_xml(spec: GripperSpec | None = None, *, visual: bool = False,
+                   part: str = "cell") -> str:
+    """The URDF text of arm + compliance device + gripper (``part="cell"``), or of a part of it.
 
     visual=False strips every ``<visual>`` and ``<material>``: headless SAPIEN refuses to create
     render materials, and nothing here needs them (cameras ray-cast the collision meshes' twins).
+
+    The simulator's parts (``yodo.sim.gripper`` says why two): ``"arm"`` stops at the flange;
+    ``"hand"`` is the gripper on its own, rooted at ``gripper_base``, which also carries the
+    device's housing (the device's joints are the simulator's, between flange and hand), and
+    without the TCP frame.
     """
+    if part not in PARTS:
+        raise ValueError(f"unknown robot part {part!r}; known: {', '.join(PARTS)}")
     spec = spec or GripperSpec()
+    h, bz = spec.compliance_height_m, spec.body_size_m[2]
+    device = (spec.device_mass_kg, spec.device_size_m, (0, 0, h / 2))
+    body = (spec.body_mass_kg, spec.body_size_m, (0, 0, bz / 2))
+    if part == "hand":
+        robot = ET.Element("robot", name="yodo_hande")
+        _box_link(robot, GRIPPER_LINK, [(device[0], device[1], (0, 0, -h / 2)), body],
+                  visual=visual)
+        _add_fingers(robot, spec, visual=visual)
+        ET.indent(robot)
+        return ET.tostring(robot, encoding="unicode")
+
     arm_path = kuka_iiwa_urdf()
     robot = ET.parse(arm_path).getroot()
     mesh_dir = os.path.dirname(arm_path)
@@ -131,44 +179,40 @@ def cell_robot_xml(spec: GripperSpec | None = None, *, visual: bool = False) -> 
                 if child.tag in ("visual", "material"):
                     parent.remove(child)
     robot.set("name", "yodo_iiwa_hande")
-
-    lat, tilt = spec.compliance_lateral_range_m, spec.compliance_tilt_range_rad
-    device = (0.07, 0.07, spec.compliance_height_m)
-    # The device is a chain of four passive joints; only the last link carries its body.
-    chain = [("compliance_x", "prismatic", (1, 0, 0), (-lat, lat)),
-             ("compliance_y", "prismatic", (0, 1, 0), (-lat, lat)),
-             ("compliance_rx", "revolute", (1, 0, 0), (-tilt, tilt)),
-             ("compliance_ry", "revolute", (0, 1, 0), (-tilt, tilt))]
-    parent = FLANGE_LINK
-    for i, (name, kind, axis, limits) in enumerate(chain):
-        child = f"{name}_link"
-        last = i == len(chain) - 1
-        if last:
-            _box_link(robot, child, 0.2, device, (0, 0, device[2] / 2), visual=visual)
-        else:
-            _empty_link(robot, child)
-        _joint(robot, name, kind, parent, child, axis=axis, limits=limits,
-               xyz=(0, 0, FLANGE_OFFSET_M) if i == 0 else (0, 0, 0))
-        parent = child
-
-    bx, by, bz = spec.body_size_m
-    _box_link(robot, GRIPPER_LINK, spec.body_mass_kg, spec.body_size_m, (0, 0, bz / 2),
-              visual=visual)
-    _joint(robot, "gripper_mount", "fixed", parent, GRIPPER_LINK, xyz=(0, 0, device[2]))
-
-    fx, fy, fz = spec.finger_size_m
-    for name, link, sign in zip(FINGER_JOINTS, FINGER_LINKS, (1.0, -1.0)):
-        # Joint value = the pad's distance from the centre plane, so the pad sits at the origin.
-        _box_link(robot, link, spec.finger_mass_kg, spec.finger_size_m,
-                  (0, sign * fy / 2, fz / 2), visual=visual)
-        _joint(robot, name, "prismatic", GRIPPER_LINK, link, xyz=(0, 0, bz),
-               axis=(0, sign, 0), limits=(0.0, spec.half_stroke_m), effort=200.0, velocity=0.2)
-
-    _empty_link(robot, TCP_LINK)
-    _joint(robot, "tcp_joint", "fixed", GRIPPER_LINK, TCP_LINK,
-           xyz=(0, 0, bz + fz - spec.pad_height_m / 2))
+    if part == "cell":
+        lat, tilt = spec.compliance_lateral_range_m, spec.compliance_tilt_range_rad
+        # The device is a chain of four passive joints; only the last link carries its body.
+        chain = [("compliance_x", "prismatic", (1, 0, 0), (-lat, lat)),
+                 ("compliance_y", "prismatic", (0, 1, 0), (-lat, lat)),
+                 ("compliance_rx", "revolute", (1, 0, 0), (-tilt, tilt)),
+                 ("compliance_ry", "revolute", (0, 1, 0), (-tilt, tilt))]
+        parent = FLANGE_LINK
+        for i, (name, kind, axis, limits) in enumerate(chain):
+            child = f"{name}_link"
+            if i == len(chain) - 1:
+                _box_link(robot, child, [device], visual=visual)
+            else:
+                _empty_link(robot, child)
+            _joint(robot, name, kind, parent, child, axis=axis, limits=limits,
+                   xyz=(0, 0, FLANGE_OFFSET_M) if i == 0 else (0, 0, 0))
+            parent = child
+        _box_link(robot, GRIPPER_LINK, [body], visual=visual)
+        _joint(robot, "gripper_mount", "fixed", parent, GRIPPER_LINK, xyz=(0, 0, h))
+        _add_fingers(robot, spec, visual=visual)
+        _empty_link(robot, TCP_LINK)
+        _joint(robot, "tcp_joint", "fixed", GRIPPER_LINK, TCP_LINK, xyz=(0, 0, spec.tcp_z_m))
     ET.indent(robot)
     return ET.tostring(robot, encoding="unicode")
+
+
+def _add_fingers(robot: ET.Element, spec: GripperSpec, *, visual: bool) -> None:
+    fy, fz = spec.finger_size_m[1:]
+    for name, link, sign in zip(FINGER_JOINTS, FINGER_LINKS, (1.0, -1.0)):
+        # Joint value = the pad's distance from the centre plane, so the pad sits at the origin.
+        _box_link(robot, link, [(spec.finger_mass_kg, spec.finger_size_m,
+                                 (0, sign * fy / 2, fz / 2))], visual=visual)
+        _joint(robot, name, "prismatic", GRIPPER_LINK, link, xyz=(0, 0, spec.finger_joint_z_m),
+               axis=(0, sign, 0), limits=(0.0, spec.half_stroke_m), effort=200.0, velocity=0.2)
 
 
 def _cache_dir() -> str:
@@ -176,9 +220,10 @@ def _cache_dir() -> str:
     return os.path.join(base, "yodo", "robot")
 
 
-def cell_robot_urdf(spec: GripperSpec | None = None, *, visual: bool = False) -> str:
+def cell_robot_urdf(spec: GripperSpec | None = None, *, visual: bool = False,
+                    part: str = "cell") -> str:
     """Path of the generated URDF (written once per distinct content)."""
-    text = cell_robot_xml(spec, visual=visual)
+    text = cell_robot_xml(spec, visual=visual, part=part)
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     path = os.path.join(_cache_dir(), f"iiwa_hande_{digest}.urdf")
     if not os.path.isfile(path):

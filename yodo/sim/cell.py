@@ -1,12 +1,15 @@
 """The paper's robot cell (Sec. V-A) in SAPIEN, as a ManiSkill3 agent plus its fixed furniture.
 
-- The agent ``yodo_iiwa_hande`` is the URDF of ``yodo.robot.cell_urdf``: LBR iiwa 14, passive
-  compliance device, Hand-E-like gripper. Like the real arm in position mode, every arm joint is
-  a stiff PD drive on a joint-position target, and gravity is off on the robot's links (the
-  KUKA controller compensates its own weight; the payload's weight still loads the drives).
-- The compliance device's four joints are not commanded: each is a spring-damper drive with a
-  fixed target of 0, so contact forces deflect the gripper as the paper's device does.
-- The fingers follow one opening command (mimic controller). Each finger is a soft spring to its
+- The agent ``yodo_iiwa_hande`` is the robot of ``yodo.robot.cell_urdf``: LBR iiwa 14, passive
+  compliance device, Hand-E-like gripper. PhysX gets it in two articulations, the arm to the
+  flange and the hand, joined by the device as one D6 joint (``yodo.sim.gripper`` says why and
+  how); its readings are the URDF's 13 joints. Like the real arm in position mode, every arm
+  joint is a stiff PD drive on a joint-position target, and gravity is off on the robot's links
+  (the KUKA controller compensates its own weight; the payload's weight still loads the drives).
+- The compliance device is not commanded: spring-damper drives hold it at rest, so contact
+  forces deflect the gripper as the paper's device does.
+- The fingers follow one opening command (``GripperOpeningController`` for the gym API, the same
+  drive targets as ``YodoTaskEnv.command``). Each finger is a soft spring to its
   target, not a force-saturated drive: commanded closed, a finger squeezes with
   ``gripper_stiffness`` x its opening, and the two forces only balance when the object sits
   midway between the fingers. That centring is what the real gripper's rack-and-pinion coupling
@@ -62,16 +65,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import sapien
+import torch
+from gymnasium import spaces
 from mani_skill.agents.base_agent import BaseAgent, Keyframe
 from mani_skill.agents.controllers import PDJointPosControllerConfig
-from mani_skill.agents.controllers.pd_joint_pos import PDJointPosMimicControllerConfig
+from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 from mani_skill.agents.registration import register_agent
+from mani_skill.utils import common
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from yodo.robot.cell_urdf import (ARM_JOINTS, COMPLIANCE_JOINTS, FINGER_JOINTS, FINGER_LINKS,
-                                  GripperSpec, cell_robot_urdf)
+from yodo.robot.cell_urdf import ARM_JOINTS, FLANGE_LINK, GripperSpec, cell_robot_urdf
 from yodo.sim import contact_groups
 from yodo.sim.camera import look_at
+from yodo.sim.gripper import Gripper
 from yodo.sim.physics import PhysicsConfig
 
 AGENT_UID = "yodo_iiwa_hande"
@@ -127,27 +133,52 @@ def cell_physics(cfg: CellConfig) -> SimConfig:
             restitution=p.restitution))
 
 
+class GripperOpeningControllerConfig(ControllerConfig):
+    """The gym API's gripper command: one half-opening (m) for both fingers' drives."""
+
+    def __init__(self, gripper: Gripper, upper: float):
+        super().__init__(joint_names=[])
+        self.gripper, self.upper = gripper, upper
+
+
+class GripperOpeningController(BaseController):
+    """Writes the opening to the fingers' D6 drives (``yodo.sim.gripper``): they are not joints
+    of the articulation, which ManiSkill's joint controllers drive."""
+
+    sets_target_qpos = False
+    sets_target_qvel = False
+
+    def _initialize_joints(self):
+        self.joints = []
+        self.active_joint_indices = torch.zeros(0, dtype=torch.long)
+
+    def _initialize_action_space(self):
+        self.single_action_space = spaces.Box(0.0, self.config.upper, shape=(1,),
+                                              dtype=np.float32)
+
+    def set_drive_property(self):
+        """The fingers' drives are set where they are built."""
+
+    def set_action(self, action):
+        action = self._preprocess_action(common.to_tensor(action))
+        self.config.gripper.set_opening_target(float(action[0, 0]))
+
+
+GripperOpeningControllerConfig.controller_cls = GripperOpeningController
+
+
 @register_agent(override=True)
 class YodoIIWAHandE(BaseAgent):
     uid = AGENT_UID
-    urdf_path = None  # generated at load time by yodo.robot.cell_urdf
+    urdf_path = None  # generated at load time: the arm, by yodo.robot.cell_urdf
+    urdf_config = None
     disable_self_collisions = True  # the arm's hulls overlap at its joints
     cell = CellConfig()
     spec = GripperSpec()
-    keyframes = dict(home=Keyframe(pose=sapien.Pose(),
-                                   qpos=np.concatenate([HOME_QPOS, np.zeros(4),
-                                                        np.full(2, GripperSpec().half_stroke_m)])))
-
-    @property
-    def urdf_config(self):
-        links = {name: dict(material="pad", patch_radius=0.005, min_patch_radius=0.002)
-                 for name in FINGER_LINKS}
-        pad = self.cell.pad_friction
-        return dict(_materials=dict(pad=dict(static_friction=pad, dynamic_friction=pad,
-                                             restitution=0.0)), link=links)
+    keyframes = dict(home=Keyframe(pose=sapien.Pose(), qpos=HOME_QPOS))
 
     def _load_articulation(self, initial_pose=None):
-        self.urdf_path = cell_robot_urdf(self.spec)
+        self.urdf_path = cell_robot_urdf(self.spec, part="arm")
         super()._load_articulation(initial_pose)
 
     def _after_loading_articulation(self):
@@ -155,22 +186,15 @@ class YodoIIWAHandE(BaseAgent):
         for link in self.robot.links:
             for obj in link._objs:
                 obj.disable_gravity = True
-        for name in FINGER_LINKS:
-            contact_groups.assign(self.robot.links_map[name]._objs[0].collision_shapes, "finger")
-        joints = self.robot.active_joints_map
-        for name in COMPLIANCE_JOINTS:
-            lateral = name in ("compliance_x", "compliance_y")
-            k = c.compliance_lateral_stiffness if lateral else c.compliance_tilt_stiffness
-            d = c.compliance_lateral_damping if lateral else c.compliance_tilt_damping
-            joints[name].set_drive_properties(k, d, force_limit=1e4)
-            joints[name].set_drive_target(0.0)
         # PhysX solves an island at the most iterations any of its bodies asks for: the arm
         # alone in free motion gets by with fewer, and still gets 20 when holding an object.
         self.robot._objs[0].set_solver_position_iterations(c.arm_solver_position_iterations)
-        # PhysX joints of the arm then the fingers (one env): the runners' fast command path.
+        self.gripper = Gripper(self.scene.sub_scenes[0], self.robot.links_map[FLANGE_LINK]._objs[0],
+                               self.spec, c)
+        # PhysX joints of the arm (one env): the runners' fast command path.
         physx_joints = self.robot._objs[0].get_active_joints()
         names = [j.name for j in self.robot.active_joints]  # same order, without scene prefixes
-        self.drive_joints = [physx_joints[names.index(n)] for n in (*ARM_JOINTS, *FINGER_JOINTS)]
+        self.drive_joints = [physx_joints[names.index(n)] for n in ARM_JOINTS]
 
     @property
     def _controller_configs(self):
@@ -181,28 +205,43 @@ class YodoIIWAHandE(BaseAgent):
         arm = PDJointPosControllerConfig(list(ARM_JOINTS), None, None, c.arm_stiffness,
                                          c.arm_damping, c.arm_force_limit,
                                          normalize_action=False)
-        gripper = PDJointPosMimicControllerConfig(
-            list(FINGER_JOINTS), 0.0, self.spec.half_stroke_m, c.gripper_stiffness,
-            c.gripper_damping, c.gripper_force_limit_n, normalize_action=False,
-            mimic={FINGER_JOINTS[1]: {"joint": FINGER_JOINTS[0]}})
+        gripper = GripperOpeningControllerConfig(self.gripper, self.spec.half_stroke_m)
         return dict(pd_joint_pos=dict(arm=arm, gripper=gripper))
+
+    def place(self, arm_q, opening_half_m: float) -> None:
+        """Set the arm's joints and put the gripper on the flange at rest (a reset)."""
+        q = torch.as_tensor(np.asarray(arm_q, np.float32)[None])
+        self.robot.set_qpos(q)
+        self.robot.set_qvel(torch.zeros_like(q))
+        self.gripper.place(opening_half_m)
 
     # Plain-numpy views of the (single-env) state, for planners and success checks.
     def arm_qpos(self) -> np.ndarray:
         return self.robot.get_qpos()[0, :len(ARM_JOINTS)].cpu().numpy().astype(np.float64)
 
     def finger_qpos(self) -> np.ndarray:
-        names = [j.name for j in self.robot.active_joints]
-        q = self.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
-        return q[[names.index(n) for n in FINGER_JOINTS]]
+        return self.gripper.finger_qpos()
 
     def compliance_qpos(self) -> np.ndarray:
-        names = [j.name for j in self.robot.active_joints]
-        q = self.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
-        return q[[names.index(n) for n in COMPLIANCE_JOINTS]]
+        return self.gripper.compliance_qpos()
+
+    def full_qpos(self) -> np.ndarray:
+        """The URDF's 13 joints (arm, device, fingers), as ``RobotModel`` takes them."""
+        return np.concatenate([self.arm_qpos(), self.compliance_qpos(), self.finger_qpos()])
 
     def link_pose(self, name: str) -> np.ndarray:
+        """World pose (4x4) of a URDF link or frame: an arm link, or one of the gripper's."""
+        T = self.gripper.frame_pose(name)
+        if T is not None:
+            return T
+        if name not in self.robot.links_map:
+            raise KeyError(f"no link {name!r} on the cell's robot")
         return self.robot.links_map[name].pose.to_transformation_matrix()[0].cpu().numpy()
+
+    def bodies(self) -> dict:
+        """Every PhysX body of the robot, by its URDF link name."""
+        links = {link.name: link._objs[0] for link in self.robot.links}
+        return {**links, **self.gripper.bodies}
 
 
 def add_static_box(scene: sapien.Scene, name: str, size, centre) -> sapien.Entity:

@@ -335,7 +335,7 @@ class Oracle:
 
     def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
         """Flat end first, tilted just enough for the far end to clear the far wall: down in
-        front of the spring, push it 2.5 mm past its seated length, level the cell about its
+        front of the spring, push it 3 mm past its seated length, level the cell about its
         flat end (the far end drops inside the tray), then let go; the spring seats it.
 
         The object's origin is the centre of the flat (negative) end; its z axis runs to the nub.
@@ -354,8 +354,8 @@ class Oracle:
         tilt = np.arcsin(min(1.0, (r + rim_above_axis + 2 * MM) / length)) + np.radians(2)
         # The tilted flat end's upper rim reaches r sin(tilt) back towards the spring.
         x_out = anchor_x + spring["free_length_m"] + r * np.sin(tilt) + 2 * MM
-        # 2.5 mm past the seated length: the compliance device gives way about 1 mm to the spring.
-        x_in = anchor_x + spring["seated_length_m"] - 2.5 * MM
+        # 3 mm past the seated length: the compliance device gives way about 1 mm to the spring.
+        x_in = anchor_x + spring["seated_length_m"] - 3.0 * MM
         return [at(tilt, x_out, d), at(tilt, x_out), at(tilt, x_in), at(tilt / 2, x_in),
                 at(0.0, x_in)]
 

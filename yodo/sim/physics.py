@@ -11,6 +11,13 @@
 - PCM off: PhysX's persistent contact manifolds use margin-based GJK, which reported
   millimetre-deep penetrations between a shaft's top edge and the thin convex parts around a
   gear's hub and jammed the gear on a 0.1 mm shaft it fits; SAT contact generation does not.
+- fit_contact_offset 10 um, for the shapes that carry a task's tight fit (a gear's exact bore
+  and its shaft, ``GearInsertionEnv``): a pair's contact distance is the sum of its shapes'
+  offsets, and it must stay below the fit's radial gap (50 um at 0.1 mm). At 1 mm, SAT met a
+  centred, level gear descending onto its shaft with the bore's lower edge against the shaft's
+  top edge along a vertical axis, a contact PhysX then kept while the gear rested on it: the
+  gear stopped on the shaft top (5 of 20 oracle episodes at 0.1 mm). Insertion is slow (40 um
+  a step), so the small offset does not let the bore tunnel into the shaft.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import sapien
 class PhysicsConfig:
     timestep_s: float = 1e-3
     contact_offset_m: float = 1e-3
+    fit_contact_offset_m: float = 1e-5
     rest_offset_m: float = 0.0
     solver_position_iterations: int = 20
     solver_velocity_iterations: int = 2

@@ -288,13 +288,13 @@ def test_the_tasks_cell_config_reaches_the_robot(make_env):
     from yodo.sim.cell import CellConfig
 
     def finger_stiffness(env):
-        return env.agent.robot.active_joints_map["finger_left"]._objs[0].stiffness
+        return env.agent.gripper.finger_joints[0].stiffness
 
     env = make_env("YODO-BatteryStanding-v1", cell=CellConfig(gripper_stiffness=1234.0,
                                                               compliance_tilt_stiffness=222.0))
     env.reset(seed=0)
     assert finger_stiffness(env) == pytest.approx(1234.0)
-    assert env.agent.robot.active_joints_map["compliance_rx"]._objs[0].stiffness == pytest.approx(222.0)
+    assert env.agent.gripper.device.get_drive_property_swing()[0] == pytest.approx(222.0)
     # Unset, the grip is the task's: the gears' is softer than the cells'.
     for env_id, stiffness in (("YODO-BatteryStanding-v1", 3000.0), ("YODO-GearInsertion-v1", 1000.0)):
         env = make_env(env_id)

@@ -36,7 +36,7 @@ from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
 from yodo.observation import Observation
 from yodo.planning.motion import pose
-from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, GripperSpec
+from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, cell_robot_urdf
 from yodo.sim.actors import build_actor, hull_vertices
 from yodo.sim.camera import CameraConfig, sapien_pose_matrix
 from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_static_box,
@@ -180,9 +180,7 @@ class YodoTaskEnv(BaseEnv):
         self.episode.seed = int(self._episode_seed[0])
         self.episode.world_T_receptacle = world_T_receptacle
         self.episode.world_T_object0 = world_T_object
-        qpos = np.concatenate([HOME_QPOS, np.zeros(4), np.full(2, GripperSpec().half_stroke_m)])
-        self.agent.robot.set_qpos(torch.as_tensor(qpos[None], dtype=torch.float32))
-        self.agent.robot.set_qvel(torch.zeros((1, len(qpos))))
+        self.agent.place(HOME_QPOS, self.agent.spec.half_stroke_m)
         self._initialize_task_extras()
         self._last_command = None
         self._drive_targets = None  # what command() last wrote (step() writes its own)
@@ -190,10 +188,10 @@ class YodoTaskEnv(BaseEnv):
         self.collision: dict | None = None  # the first hard push of the arm on the cell
         self.release_s: float | None = None  # when the fingers first opened on the object
         self._finger_target = self._finger_drive_target()
-        robot = self.agent.robot
         # The base is bolted to the table; the fingers may press on what they grasp near.
-        self._arm_bodies = {link._objs[0]: link.name for link in robot.links
-                            if link.name not in FINGER_LINKS and link.name != robot.root.name}
+        root = self.agent.robot.root.name
+        self._arm_bodies = {body: name for name, body in self.agent.bodies().items()
+                            if name not in FINGER_LINKS and name != root}
         fixed = [self._table, self.receptacle_actor] + ([self._obstacle] if self._obstacle else [])
         self._cell_bodies = {e.find_component_by_type(sapien.physx.PhysxRigidStaticComponent): e.name
                              for e in fixed}
@@ -224,7 +222,7 @@ class YodoTaskEnv(BaseEnv):
         return ok, reason
 
     def _finger_drive_target(self) -> float:
-        return float(np.ravel(self.agent.drive_joints[-1].get_drive_target())[0])
+        return self.agent.gripper.opening_target
 
     def _before_control_step(self, finger_target: float | None = None) -> None:
         """ManiSkill calls this from ``step`` (no finger target: its controller wrote the
@@ -308,8 +306,7 @@ class YodoTaskEnv(BaseEnv):
         if self._camera is None:
             self._camera = self._build_camera()
         camera, robot = self._camera
-        q_full = self.agent.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
-        for k, T in enumerate(robot.mesh_poses(q_full)):
+        for k, T in enumerate(robot.mesh_poses(self.agent.full_qpos())):
             camera.set_pose(f"robot/{k}", T)
         camera.set_pose("object", self.object_pose)
         t = self.elapsed_s
@@ -333,13 +330,13 @@ class YodoTaskEnv(BaseEnv):
                              static=True)
             camera.set_pose("obstacle", sapien_pose_matrix(self._obstacle))
         camera.add_actor("object", self.object_mesh())
-        robot = RobotModel(self.agent.urdf_path, geometry="collision")
+        robot = RobotModel(cell_robot_urdf(self.agent.spec), geometry="collision")
         for k, link in enumerate(robot.links):
             camera.add_actor(f"robot/{k}", link.mesh, albedo=0.4)
         return camera, robot
 
     def gripper_touches_object(self) -> bool:
-        fingers = {self.agent.robot.links_map[n]._objs[0] for n in FINGER_LINKS}
+        fingers = set(self.agent.gripper.fingers)
         body = self.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
         for contact in self._scene.physx_system.get_contacts():
             bodies = {contact.bodies[0], contact.bodies[1]}
@@ -394,11 +391,14 @@ class YodoTaskEnv(BaseEnv):
         if not np.isfinite(q).all() or not np.isfinite(opening_half_m):
             raise YodoError(f"command: arm targets and opening must be finite, got {q}, {opening_half_m}")
         opening = float(opening_half_m)
-        targets = np.concatenate([q, (opening, opening)])
+        targets = np.concatenate([q, [opening]])
         joints = self.agent.drive_joints
         written = self._drive_targets
-        for i in range(len(joints)) if written is None else np.flatnonzero(targets != written):
-            joints[i].set_drive_target(float(targets[i]))
+        for i in range(len(targets)) if written is None else np.flatnonzero(targets != written):
+            if i < len(joints):
+                joints[i].set_drive_target(float(targets[i]))
+            else:
+                self.agent.gripper.set_opening_target(opening)
         self._drive_targets = targets
         self._last_command = (q, opening)
         self._before_control_step(opening)

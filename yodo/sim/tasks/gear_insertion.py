@@ -83,14 +83,22 @@ class GearInsertionEnv(YodoTaskEnv):
     def _load_task_extras(self, scene) -> None:
         """The shaft's base is a flat support for the gear's hull (yodo.sim.contact_groups): a
         gear resting on it, or lowered to just above it, meets it with one shape instead of
-        every part of its underside. The shaft itself meets the exact bore."""
+        every part of its underside. The shaft itself meets the exact bore, both at the fit's
+        contact offset (``PhysicsConfig.fit_contact_offset_m`` says why)."""
         shaft = self.episode.receptacle
         base_top = shaft["params"]["base_height_mm"] * MM
+        body = self.receptacle_actor.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+        in_base = [(np.asarray(s.get_vertices())[:, 2] * s.get_scale()[2]).max() <= base_top + 1e-6
+                   for s in body.collision_shapes]
+        base = [s for s, b in zip(body.collision_shapes, in_base) if b]
+        gear = self.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+        hull = contact_groups.ROLES["hull"][0]
+        fit = self.task.cell.physics.fit_contact_offset_m
+        for shape in [s for s, b in zip(body.collision_shapes, in_base) if not b] + [
+                s for s in gear.collision_shapes if s.get_collision_groups()[0] != hull]:
+            shape.contact_offset = fit
         if shaft["params"]["base_diameter_mm"] <= 2 * np.max(np.abs(self.episode.instance["bounds_m"])):
             return  # a base narrower than the gear is no plane to it
-        body = self.receptacle_actor.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
-        base = [s for s in body.collision_shapes
-                if (np.asarray(s.get_vertices())[:, 2] * s.get_scale()[2]).max() <= base_top + 1e-6]
         contact_groups.assign(base, "support")
 
     def state_verdict(self) -> tuple[bool, str]:

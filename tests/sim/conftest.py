@@ -1,4 +1,4 @@
-"""Task envs on the session's built assets (one folder with a link per category)."""
+"""Sim tests on the session's built assets (one folder with a link per category)."""
 
 from __future__ import annotations
 

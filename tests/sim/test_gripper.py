@@ -1,0 +1,79 @@
+"""The simulated hand on its D6 compliance joint reads out as the cell's URDF says."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from yodo.robot.cell_urdf import FINGER_LINKS, GRIPPER_LINK, TCP_LINK, cell_robot_urdf
+from yodo.robot.kinematics import RobotModel
+
+FRAMES = (GRIPPER_LINK, TCP_LINK, *FINGER_LINKS, "lbr_iiwa_link_7")
+
+
+def _assert_frames_match_the_urdf(env, atol_m=2e-6):
+    model = RobotModel(cell_robot_urdf(env.agent.spec))
+    q = env.agent.full_qpos()
+    for name in FRAMES:
+        np.testing.assert_allclose(env.agent.link_pose(name), model.link_pose(q, name),
+                                   atol=atol_m, err_msg=name)
+
+
+def test_the_arm_and_the_hand_are_separate_articulations(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0)
+    assert len(env.agent.robot.links) == 8  # base and 7 arm links, to the flange
+    assert [link.name for link in env.agent.gripper.hand.links] == [GRIPPER_LINK, *FINGER_LINKS]
+    _assert_frames_match_the_urdf(env)
+    np.testing.assert_allclose(env.agent.finger_qpos(), env.agent.spec.half_stroke_m, atol=1e-6)
+    np.testing.assert_allclose(env.agent.compliance_qpos(), 0.0, atol=1e-6)
+
+
+def test_readings_follow_the_urdf_with_the_device_deflected_and_the_fingers_moved(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0)
+    q = env.agent.arm_qpos()
+    body = env.agent.gripper.body
+    x, y = env.agent.link_pose("lbr_iiwa_link_7")[:3, :2].T
+    env.command(q, 0.008)
+    for _ in range(125):  # 0.5 s of a sideways push and a twist on the hand (PhysX clears a
+        body.add_force_torque(2.0 * x - 1.0 * y, 0.3 * x + 0.2 * y)  # force after each step)
+        env.scene.px.step()
+    c = env.agent.compliance_qpos()
+    assert c[0] > 3e-4 and c[1] < -1.5e-4 and c[2] > 3e-4 and c[3] > 3e-4, c
+    np.testing.assert_allclose(env.agent.finger_qpos(), 0.008, atol=2e-4)
+    _assert_frames_match_the_urdf(env, atol_m=2e-5)
+
+
+def test_the_device_is_a_spring_of_its_lateral_stiffness(make_env):
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0)
+    q = env.agent.arm_qpos()
+    force = 3.0  # N along the flange's x axis: 1 mm at 3000 N/m
+    flange = env.agent.link_pose("lbr_iiwa_link_7")
+    env.command(q, env.agent.spec.half_stroke_m)
+    for _ in range(500):  # 2 s (PhysX clears a force after each step)
+        env.agent.gripper.body.add_force_torque(force * flange[:3, 0], [0.0, 0.0, 0.0])
+        env.scene.px.step()
+    k = env.agent.cell.compliance_lateral_stiffness
+    assert env.agent.compliance_qpos()[0] == pytest.approx(force / k, rel=0.1)
+
+
+def test_closed_fingers_hold_a_gear_in_the_middle(make_env):
+    """The fingers' springs push until their forces balance, which centres the part between
+    them (as the real gripper's rack and pinion does) to within a tenth of a millimetre."""
+    from yodo.sim.tasks.base import to_sapien_pose
+
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0, options=dict(instance="gear1", clearance_mm=0.5))
+    tcp = env.agent.link_pose("tcp")
+    middle = np.mean(env.episode.instance["bounds_m"], axis=0)
+    placed = np.eye(4)
+    placed[:3, 3] = tcp[:3, 3] - middle + tcp[:3, 1] * 1e-3  # 1 mm off centre
+    env.object_actor.pose = to_sapien_pose(placed)
+    q = env.agent.arm_qpos()
+    for _ in range(50):
+        env.command(q, 0.0)
+    fingers = env.agent.finger_qpos()
+    assert env.gripper_touches_object()
+    assert abs(fingers[0] - fingers[1]) < 2e-3  # 1 N of 20 N: the drives' damping (see cell)
