@@ -59,9 +59,11 @@ def test_the_device_is_a_spring_of_its_lateral_stiffness(make_env):
     assert env.agent.compliance_qpos()[0] == pytest.approx(force / k, rel=0.1)
 
 
-def test_closed_fingers_hold_a_gear_in_the_middle(make_env):
+def test_closed_fingers_hold_a_gear_near_the_middle(make_env):
     """The fingers' springs push until their forces balance, which centres the part between
-    them (as the real gripper's rack and pinion does) to within a tenth of a millimetre."""
+    them, as the real gripper's rack and pinion does. Not exactly: PhysX's implicit drives lose
+    static force in proportion to their damping when other constraints hold them, so at the
+    gears' grip the fingers end some 0.9 N (0.9 mm) apart (``yodo.sim.cell``)."""
     from yodo.sim.tasks.base import to_sapien_pose
 
     env = make_env("YODO-GearInsertion-v1")
@@ -69,11 +71,11 @@ def test_closed_fingers_hold_a_gear_in_the_middle(make_env):
     tcp = env.agent.link_pose("tcp")
     middle = np.mean(env.episode.instance["bounds_m"], axis=0)
     placed = np.eye(4)
-    placed[:3, 3] = tcp[:3, 3] - middle + tcp[:3, 1] * 1e-3  # 1 mm off centre
+    placed[:3, 3] = tcp[:3, 3] - middle + tcp[:3, 1] * 3e-3  # 3 mm off centre
     env.object_actor.pose = to_sapien_pose(placed)
     q = env.agent.arm_qpos()
     for _ in range(50):
         env.command(q, 0.0)
     fingers = env.agent.finger_qpos()
     assert env.gripper_touches_object()
-    assert abs(fingers[0] - fingers[1]) < 2e-3  # 1 N of 20 N: the drives' damping (see cell)
+    assert abs(fingers[0] - fingers[1]) < 1.5e-3

@@ -18,9 +18,11 @@ def assets_dir(built_assets, tmp_path_factory):
 
 
 @pytest.mark.parametrize("task,options,seed,obstacle", [
-    # At 0.1 mm gear3 ends on the shaft's top in about 1 of 12 seeded episodes (seed 11 with the
-    # gears' grip, seed 10 with the cells'); seed 2 goes in with either.
+    # At 0.1 mm, with bore and shaft at the 1 mm contact offset, gear3 ended on the shaft's top
+    # in 1 of 12 seeded episodes (seed 11); at the fit's 10 um offset all 12 go in.
     ("gear_insertion", dict(instance="gear3", clearance_mm=0.1), 2, False),
+    # Centred and level, this gear stopped on the shaft's top when bore and shaft met at 1 mm.
+    ("gear_insertion", dict(instance="gear2", clearance_mm=0.1), 1817441348, False),
     ("battery_standing", dict(instance="battery4"), 11, False),
     ("battery_assembly", dict(instance="battery5"), 3, False),
     # The descent to this grasp once swung the elbow into the wall.

@@ -25,10 +25,11 @@
 
 Physics settings (``cell_physics``): PhysX CPU, TGS with 20/2 iterations, rest offset 0,
 contact offset 1 mm, friction 0.5 and SAT contacts, as in ``yodo.sim.physics`` (see there for
-why), but a 4 ms step. At 4 ms a gear still slides over its 0.1 mm shaft (the 1 mm contact
-offset generates contacts before touch), and the cell runs about four times faster than at
-1 ms. What else was measured, with the oracle (20 seeded episodes for each of the five
-settings unless noted, with the per-task grip below; "for x %" is the stepping time saved):
+why), but a 4 ms step. At 4 ms a gear still slides over its 0.1 mm shaft (inserted at 40 um a
+step, below the fit's 50 um radial gap), and the cell runs about four times faster than at
+1 ms. What else was measured, with the oracle on the single 16-link articulation of before the
+split below (20 seeded episodes for each of the five settings unless noted, with the per-task
+grip below; "for x %" is the stepping time saved):
 
 - larger steps: 5 ms lost 3 of 100 (a gear stuck on top, an arm on the table, a cell out of
   reach) for 15 %. At the same iterations per simulated second: 5 ms / 25 lost 1 for 3 %,
@@ -41,18 +42,19 @@ settings unless noted, with the per-task grip below; "for x %" is the stepping t
 - the PGS solver at 20/2 passed 57 of 100 (dropped and stuck gears, starts in collision) and
   was slower.
 
-Where a step's time goes (perf, a gear held in the air): half is PhysX's Featherstone solve of
-the 16-link articulation (its joints, the propagation of the pads' impulses, and TGS's
-integration at every iteration, each per link and iteration), which runs at the held object's
-20 iterations; the gear's 140 shapes' bounds and broad phase take 8 %, the contacts 5 %,
-Python 1 %. Inserting adds the bore's contacts on the shaft (about 130 points, 18 %); making
-the shaft a capsule under a polygon cap did not help, as the cap meets every bore part for
-most of the slide and the capsule adds pairs of its own. The cost follows the link count, not
-the joints' degrees of freedom: awake at 20 iterations in a bare scene, the 8-link arm alone
-steps in 70-75 us, the 16-link cell in 145-200 us whether its compliance and finger joints move
-or are fixed. Holding a box, the 16-link cell took 221-237 us a substep, and a prototype with
-the arm as the only articulation, the compliance device one D6 drive joint to a rigid gripper
-body and the fingers prismatic D6 drives on it, took 127-149 us. That is the lever left.
+Where a step's time went (perf, a gear held in the air, the robot one 16-link articulation):
+half was PhysX's Featherstone solve of the articulation (its joints, the propagation of the
+pads' impulses, and TGS's integration at every iteration, each per link and iteration), at the
+held object's 20 iterations; the gear's 140 shapes' bounds and broad phase took 8 %, the
+contacts 5 %, Python 1 %. Inserting adds the bore's contacts on the shaft; making the shaft a
+capsule under a polygon cap did not help, as the cap meets every bore part for most of the
+slide and the capsule adds pairs of its own. The cost follows the link count, not the joints'
+degrees of freedom: awake at 20 iterations in a bare scene, the 8-link arm alone steps in
+70-75 us, the 16-link robot in 145-200 us whether its compliance and finger joints move or are
+fixed. Hence the split into an 8-link arm and a 3-link hand (``yodo.sim.gripper``): holding a
+gear in the air now costs 1.0 ms a control step instead of 1.2 (a hand of three rigid bodies on
+D6 joints took 0.74, but held parts off centre). ``YodoTaskEnv.command``'s bookkeeping is 16 us
+of a control step, 53 us of physics when the cell sleeps.
 
 Contact roles (``yodo.sim.contact_groups``): the fingers and the flat supports (the table, a
 shaft's base) meet a gear through its convex hull, the shaft meets its exact bore. Holding a

@@ -71,6 +71,24 @@ def test_a_gear_rests_on_its_shafts_base_through_its_hull(make_env):
     assert env.verdict() == (True, "")
 
 
+def test_bore_and_shaft_meet_at_the_fits_contact_offset(make_env):
+    """Their pair's contact distance stays below the 0.1 mm fit's 50 um radial gap; the hull and
+    the shaft's base keep the cell's offset (yodo.sim.physics says why)."""
+    from yodo.sim.contact_groups import ROLES
+
+    env = make_env("YODO-GearInsertion-v1")
+    env.reset(seed=0, options=dict(instance="gear5", clearance_mm=0.1))
+    physics = env.task.cell.physics
+    gear = env.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+    shaft = env.receptacle_actor.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
+    offsets = {}
+    for s in (*gear.collision_shapes, *shaft.collision_shapes):
+        offsets.setdefault(tuple(s.get_collision_groups()[:2]), set()).add(round(s.contact_offset, 9))
+    assert offsets[ROLES["part"]] == offsets[(1, 1)] == {physics.fit_contact_offset_m}
+    assert offsets[ROLES["hull"]] == offsets[ROLES["support"]] == {physics.contact_offset_m}
+    assert 2 * physics.fit_contact_offset_m < 0.05e-3
+
+
 def test_every_clearance_of_a_gear_has_a_shaft(make_env):
     env = make_env("YODO-GearInsertion-v1")
     for clearance in (0.1, 0.5, 5.0):

@@ -22,6 +22,7 @@ the spring's state) is read through this module and ``yodo.sim``; policies get
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -186,6 +187,8 @@ class YodoTaskEnv(BaseEnv):
         self._drive_targets = None  # what command() last wrote (step() writes its own)
         self._camera = None  # a new scene: the camera is rebuilt on the next observe()
         self.collision: dict | None = None  # the first hard push of the arm on the cell
+        self._control_steps = 0  # since reset, as ManiSkill's elapsed_steps (a tensor)
+        self._collision_period = max(1, round(COLLISION_CHECK_PERIOD_S * self.task.cell.control_hz))
         self.release_s: float | None = None  # when the fingers first opened on the object
         self._finger_target = self._finger_drive_target()
         # The base is bolted to the table; the fingers may press on what they grasp near.
@@ -243,8 +246,8 @@ class YodoTaskEnv(BaseEnv):
         Every control step cost as much as stepping the resting cell (a gear on the table is
         some forty contacts to read).
         """
-        period = max(1, round(COLLISION_CHECK_PERIOD_S * self.task.cell.control_hz))
-        if self.collision is not None or (int(self.elapsed_steps.item()) + 1) % period:
+        self._control_steps += 1
+        if self.collision is not None or self._control_steps % self._collision_period:
             return
         dt = self.scene.px.timestep
         for contact in self._scene.physx_system.get_contacts():
@@ -387,23 +390,26 @@ class YodoTaskEnv(BaseEnv):
         holds still long enough (PhysX's sleep threshold, for 0.4 s) then sleeps, at a tenth of
         the cost of a step, until a new target or a contact wakes it.
         """
+        # Plain Python floats: a control step's bookkeeping costs less than a tenth of its physics.
         q = np.asarray(arm_q, np.float64).reshape(len(ARM_JOINTS))
-        if not np.isfinite(q).all() or not np.isfinite(opening_half_m):
-            raise YodoError(f"command: arm targets and opening must be finite, got {q}, {opening_half_m}")
         opening = float(opening_half_m)
-        targets = np.concatenate([q, [opening]])
+        targets = [*q.tolist(), opening]
+        if not all(map(math.isfinite, targets)):
+            raise YodoError(f"command: arm targets and opening must be finite, got {q}, {opening_half_m}")
         joints = self.agent.drive_joints
         written = self._drive_targets
-        for i in range(len(targets)) if written is None else np.flatnonzero(targets != written):
-            if i < len(joints):
-                joints[i].set_drive_target(float(targets[i]))
-            else:
-                self.agent.gripper.set_opening_target(opening)
+        for i, target in enumerate(targets):
+            if written is None or target != written[i]:
+                if i < len(joints):
+                    joints[i].set_drive_target(target)
+                else:
+                    self.agent.gripper.set_opening_target(opening)
         self._drive_targets = targets
         self._last_command = (q, opening)
         self._before_control_step(opening)
+        step = self.scene.px.step
         for _ in range(self._sim_steps_per_control):
-            self.scene.px.step()
+            step()
         self._after_control_step()
         self._elapsed_steps += 1
 
