@@ -4,7 +4,7 @@ defaults:
   - oracle_schema
   - _self_
 
-out: results/oracle/settings/${task}_${tolerance_mm}${yodo.if:${obstacle},_obstacle,''}.json
+out: results/oracle/settings/${task}_${yodo.if:${tolerance_mm},${tolerance_mm},none}_${yodo.if:${obstacle},wall,open}.json
 
 hydra:
   run:

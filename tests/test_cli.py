@@ -33,6 +33,16 @@ def test_bad_input_is_one_readable_line(tmp_path, args, needle):
     assert not (tmp_path / "manifest.json").exists()
 
 
+def test_cfg_job_prints_the_config_it_would_run():
+    """Hydra's flags and their values are not overrides; the oracle's default output names the
+    layout as the pipeline's rule does."""
+    r = run_yodo("oracle", "--cfg", "job", "--resolve", "task=battery_standing", "obstacle=true")
+    assert r.returncode == 0, r.stderr
+    assert "out: results/oracle/settings/battery_standing_none_wall.json" in r.stdout
+    r = run_yodo("oracle", "--cfg", "job", "--resolve", "task=gear_insertion", "tolerance_mm=0.1")
+    assert "out: results/oracle/settings/gear_insertion_0.1_open.json" in r.stdout, r.stderr
+
+
 def test_custom_gear_instance(tmp_path):
     r = run_yodo("assets", "category=gear", "custom=true", "gear.teeth=24", "gear.module_mm=1.5",
                  f"out_dir={tmp_path}", f"hydra.run.dir={tmp_path}/.hydra_run")

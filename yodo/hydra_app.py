@@ -72,10 +72,29 @@ def _one_line(e: BaseException) -> str:
     return re.sub(r"\s*Set the environment variable HYDRA_FULL_ERROR=1.*", "", text)
 
 
+# Hydra's command-line flags that take the next argument as their value.
+_FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name",
+                     "-cn", "--config-dir", "-cd", "--experimental-rerun"}
+
+
+def _config_overrides(args: list[str]) -> list[str]:
+    """The overrides of the stage's own config: without Hydra's flags, their values and
+    ``hydra.*`` keys."""
+    out, value_next = [], False
+    for arg in args:
+        if value_next:
+            value_next = False
+        elif arg in _FLAGS_WITH_VALUE:
+            value_next = True
+        elif not arg.startswith("-") and not arg.lstrip("+~").startswith("hydra."):
+            out.append(arg)
+    return out
+
+
 def compose(stage: Stage, overrides: list[str]):
     """Compose, type-check and range-check a stage's config; return the dataclass instance."""
     _register(stage)
-    plain = [o for o in overrides if not o.lstrip("+~").startswith("hydra.") and not o.startswith("-")]
+    plain = _config_overrides(overrides)
     GlobalHydra.instance().clear()
     try:
         with hydra.initialize_config_dir(version_base="1.3", config_dir=str(conf_dir()), job_name=stage.name):
