@@ -13,7 +13,11 @@
   target, not a force-saturated drive: commanded closed, a finger squeezes with
   ``gripper_stiffness`` x its opening, and the two forces only balance when the object sits
   midway between the fingers. That centring is what the real gripper's rack-and-pinion coupling
-  does; with saturated forces the grasped object drifts sideways between the fingers.
+  does; with saturated forces the grasped object drifts sideways between the fingers. It is
+  not exact: where other constraints hold a drive still, PhysX's implicit drives lose static
+  force in proportion to their damping, so at ``gripper_damping`` 60 N s/m the fingers end some
+  0.9 N apart on a gear and hold it 0.5 mm off centre (0.03 N at 1 N s/m). The oracle servos
+  the object's true pose, so the offset does not matter to it.
 - The grip is set per task, as the real gripper's force is per application: 1000 N/m for the
   gears (21 N on a 42 mm gear), 3000 N/m for the cells (16 N on an AAA cell, 51 N on a D cell).
   One setting cannot serve both. A light part squeezed hard between two articulation links is

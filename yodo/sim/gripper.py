@@ -15,8 +15,9 @@ its link count, at every solver iteration, and the URDF's chain below the flange
   about x and y, none along or about the flange's axis, and spring-damper drives towards rest.
 
 The fingers stay joints of an articulation: as separate bodies on D6 joints they were cheaper
-still, but the iterative solver left a held part off-centre (a D6 drive's damping biases its
-static force, by 3 N in a 20 N grip) and the fingers splayed by 10 mrad under the grip.
+still (holding a gear in the air, 0.74 ms a control step against 1.0), but the drives' damping
+then left 3 N of a 20 N grip unbalanced (0.9 N as articulation joints, ``yodo.sim.cell``), and
+the iterative solver let the fingers splay by 10 mrad under the grip.
 
 Readings follow the URDF's joint conventions, so ``full_qpos`` drives ``RobotModel`` and the
 camera as the single articulation's 13 joints did.
