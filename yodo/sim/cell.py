@@ -148,8 +148,8 @@ class GripperOpeningControllerConfig(ControllerConfig):
 
 
 class GripperOpeningController(BaseController):
-    """Writes the opening to the fingers' D6 drives (``yodo.sim.gripper``): they are not joints
-    of the articulation, which ManiSkill's joint controllers drive."""
+    """Writes the opening to the fingers' drives (``yodo.sim.gripper``): they are joints of the
+    hand's own articulation, and ManiSkill's joint controllers drive only the agent's one."""
 
     sets_target_qpos = False
     sets_target_qvel = False
