@@ -79,3 +79,30 @@ def test_closed_fingers_hold_a_gear_near_the_middle(make_env):
     fingers = env.agent.finger_qpos()
     assert env.gripper_touches_object()
     assert abs(fingers[0] - fingers[1]) < 1.5e-3
+
+
+def test_the_state_observation_is_the_urdfs_13_joints_and_9_rates(make_env):
+    import gymnasium as gym
+
+    from yodo.sim.tasks.base import TaskConfig
+
+    env = make_env("YODO-GearInsertion-v1")  # for its assets folder
+    state_env = gym.make("YODO-GearInsertion-v1", obs_mode="state_dict",
+                         task=TaskConfig(assets_dir=env.task.assets_dir))
+    try:
+        obs, _ = state_env.reset(seed=0)
+        agent = state_env.unwrapped.agent
+        q = agent.arm_qpos()
+        action = np.concatenate([q, [0.01]]).astype(np.float32)
+        dt = 1.0 / state_env.unwrapped.task.cell.control_hz
+        obs, *_ = state_env.step(action)
+        before = obs["agent"]["qpos"][0].numpy().astype(np.float64)
+        obs, *_ = state_env.step(action)
+        qpos, qvel = (obs["agent"][k][0].numpy().astype(np.float64) for k in ("qpos", "qvel"))
+        assert qpos.shape == (13,) and qvel.shape == (9,)  # arm and fingers, not the device
+        np.testing.assert_allclose(qpos, agent.full_qpos(), atol=1e-6)
+        # The fingers closing: their rates match their motion over the step.
+        np.testing.assert_allclose(qvel[-2:], (qpos[-2:] - before[-2:]) / dt, rtol=0.5, atol=1e-3)
+        assert qvel[-1] < -1e-3
+    finally:
+        state_env.close()

@@ -235,6 +235,17 @@ class YodoIIWAHandE(BaseAgent):
         """The URDF's 13 joints (arm, device, fingers), as ``RobotModel`` takes them."""
         return np.concatenate([self.arm_qpos(), self.compliance_qpos(), self.finger_qpos()])
 
+    def get_proprioception(self):
+        """The gym API's state observation (ManiSkill's default reads the agent's articulation
+        alone, the arm): ``qpos``, the URDF's 13 joints; ``qvel``, the rates of the arm's and the
+        fingers' 9. The device's rates are left out: PhysX's velocity of the hand's root does
+        not follow its motion on the D6 joint (TGS corrects the joint's pose without it), and
+        the real device is passive, without sensors."""
+        arm = self.robot.get_qvel()[0, :len(ARM_JOINTS)].cpu().numpy().astype(np.float64)
+        qvel = np.concatenate([arm, self.gripper.finger_qvel()])
+        return dict(qpos=torch.as_tensor(self.full_qpos()[None], dtype=torch.float32),
+                    qvel=torch.as_tensor(qvel[None], dtype=torch.float32))
+
     def link_pose(self, name: str) -> np.ndarray:
         """World pose (4x4) of a URDF link or frame: an arm link, or one of the gripper's."""
         T = self.gripper.frame_pose(name)

@@ -135,6 +135,9 @@ class Gripper:
         rx, ry, _ = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_euler("XYZ")
         return np.array([rel.p[0], rel.p[1], rx, ry], np.float64)
 
+    def finger_qvel(self) -> np.ndarray:
+        return np.asarray(self.hand.qvel, np.float64)
+
     def frame_pose(self, name: str) -> np.ndarray | None:
         """World pose (4x4) of the URDF frame ``name`` if it belongs to the gripper, else None."""
         if name == GRIPPER_LINK:
