@@ -16,8 +16,10 @@
   offsets, and it must stay below the fit's radial gap (50 um at 0.1 mm). At 1 mm, SAT met a
   centred, level gear descending onto its shaft with the bore's lower edge against the shaft's
   top edge along a vertical axis, a contact PhysX then kept while the gear rested on it: the
-  gear stopped on the shaft top (5 of 20 oracle episodes at 0.1 mm). Insertion is slow (40 um
-  a step), so the small offset does not let the bore tunnel into the shaft.
+  gear stopped on the shaft top (at 0.1 mm, 1 of 20 oracle episodes across the wall with the
+  robot as one articulation, 5 of 20 in the open cell once split; none of 120 at 10 um).
+  Insertion is slow (40 um a step), so the small offset does not let the bore tunnel into the
+  shaft.
 """
 
 from __future__ import annotations
