@@ -139,14 +139,6 @@ def cell_physics(cfg: CellConfig) -> SimConfig:
             restitution=p.restitution))
 
 
-class GripperOpeningControllerConfig(ControllerConfig):
-    """The gym API's gripper command: one half-opening (m) for both fingers' drives."""
-
-    def __init__(self, gripper: Gripper, upper: float):
-        super().__init__(joint_names=[])
-        self.gripper, self.upper = gripper, upper
-
-
 class GripperOpeningController(BaseController):
     """Writes the opening to the fingers' drives (``yodo.sim.gripper``): they are joints of the
     hand's own articulation, and ManiSkill's joint controllers drive only the agent's one."""
@@ -170,7 +162,14 @@ class GripperOpeningController(BaseController):
         self.config.gripper.set_opening_target(float(action[0, 0]))
 
 
-GripperOpeningControllerConfig.controller_cls = GripperOpeningController
+class GripperOpeningControllerConfig(ControllerConfig):
+    """The gym API's gripper command: one half-opening (m) for both fingers' drives."""
+
+    controller_cls = GripperOpeningController
+
+    def __init__(self, gripper: Gripper, upper: float):
+        super().__init__(joint_names=[])
+        self.gripper, self.upper = gripper, upper
 
 
 @register_agent(override=True)

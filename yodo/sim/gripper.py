@@ -41,6 +41,7 @@ if TYPE_CHECKING:
 # A D6 joint's own x axis is its prismatic or twist axis. The device's joint frame maps it onto
 # the flange's z axis (locked) and its y, z axes onto the flange's x, y (lateral and tilt).
 _DEVICE_AXES = sapien.Pose(q=Rotation.from_matrix([[0, 1, 0], [0, 0, 1], [1, 0, 0]]).as_quat()[[3, 0, 1, 2]])
+_FLANGE_FACE = sapien.Pose([0, 0, FLANGE_OFFSET_M])  # the device's pivot, in the flange's frame
 
 
 class Gripper:
@@ -79,7 +80,7 @@ class Gripper:
         h = spec.compliance_height_m
         self.device = sapien.physx.PhysxDriveComponent(self.body)
         self.device.parent = flange
-        self.device.pose_in_parent = sapien.Pose([0, 0, FLANGE_OFFSET_M]) * _DEVICE_AXES
+        self.device.pose_in_parent = _FLANGE_FACE * _DEVICE_AXES
         self.device.pose_in_child = sapien.Pose([0, 0, -h]) * _DEVICE_AXES
         self.body.entity.add_component(self.device)
         lat = spec.compliance_lateral_range_m
@@ -128,7 +129,7 @@ class Gripper:
     def compliance_qpos(self) -> np.ndarray:
         """(x, y, rx, ry) of the URDF's compliance joints: the gripper's pose on the flange face
         as a lateral shift, then a tilt about x, then one about y."""
-        face = self._flange.entity_pose * sapien.Pose([0, 0, FLANGE_OFFSET_M])
+        face = self._flange.entity_pose * _FLANGE_FACE
         rel = (face.inv() * self.body.entity_pose
                * sapien.Pose([0, 0, -self.spec.compliance_height_m]))
         q = rel.q

@@ -190,7 +190,7 @@ class YodoTaskEnv(BaseEnv):
         self._control_steps = 0  # since reset, as ManiSkill's elapsed_steps (a tensor)
         self._collision_period = max(1, round(COLLISION_CHECK_PERIOD_S * self.task.cell.control_hz))
         self.release_s: float | None = None  # when the fingers first opened on the object
-        self._finger_target = self._finger_drive_target()
+        self._finger_target = self.agent.gripper.opening_target
         # The base is bolted to the table; the fingers may press on what they grasp near.
         root = self.agent.robot.root.name
         self._arm_bodies = {body: name for name, body in self.agent.bodies().items()
@@ -224,16 +224,13 @@ class YodoTaskEnv(BaseEnv):
             return False, "not_released"
         return ok, reason
 
-    def _finger_drive_target(self) -> float:
-        return self.agent.gripper.opening_target
-
     def _before_control_step(self, finger_target: float | None = None) -> None:
         """ManiSkill calls this from ``step`` (no finger target: its controller wrote the
         targets, so what ``command`` last wrote is no longer what PhysX holds); ``command``
         passes its own."""
         if finger_target is None:
             self._drive_targets = None
-        target = self._finger_drive_target() if finger_target is None else finger_target
+        target = self.agent.gripper.opening_target if finger_target is None else finger_target
         if target > self._finger_target and self.release_s is None and self.gripper_touches_object():
             self.release_s = self.elapsed_s
         self._finger_target = target

@@ -88,15 +88,15 @@ class GearInsertionEnv(YodoTaskEnv):
         shaft = self.episode.receptacle
         base_top = shaft["params"]["base_height_mm"] * MM
         body = self.receptacle_actor.find_component_by_type(sapien.physx.PhysxRigidStaticComponent)
-        in_base = [(np.asarray(s.get_vertices())[:, 2] * s.get_scale()[2]).max() <= base_top + 1e-6
-                   for s in body.collision_shapes]
-        base = [s for s, b in zip(body.collision_shapes, in_base) if b]
+        base, shaft_parts = [], []
+        for s in body.collision_shapes:
+            top = (np.asarray(s.get_vertices())[:, 2] * s.get_scale()[2]).max()
+            (base if top <= base_top + 1e-6 else shaft_parts).append(s)
         gear = self.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
         hull = contact_groups.ROLES["hull"][0]
-        fit = self.task.cell.physics.fit_contact_offset_m
-        for shape in [s for s, b in zip(body.collision_shapes, in_base) if not b] + [
-                s for s in gear.collision_shapes if s.get_collision_groups()[0] != hull]:
-            shape.contact_offset = fit
+        bore_parts = [s for s in gear.collision_shapes if s.get_collision_groups()[0] != hull]
+        for shape in shaft_parts + bore_parts:
+            shape.contact_offset = self.task.cell.physics.fit_contact_offset_m
         if shaft["params"]["base_diameter_mm"] <= 2 * np.max(np.abs(self.episode.instance["bounds_m"])):
             return  # a base narrower than the gear is no plane to it
         contact_groups.assign(base, "support")
