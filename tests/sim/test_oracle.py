@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from yodo.errors import YodoError
@@ -25,6 +26,9 @@ def assets_dir(built_assets, tmp_path_factory):
     ("gear_insertion", dict(instance="gear2", clearance_mm=0.1), 1817441348, False),
     ("battery_standing", dict(instance="battery4"), 11, False),
     ("battery_assembly", dict(instance="battery5"), 3, False),
+    # The cell turned about its axis in the grip on the way to the keypose: levelled in with the
+    # hand rolled as planned, a fingertip landed on a side wall's rim and the cell stuck high.
+    ("battery_assembly", dict(instance="battery7"), 3, False),
     # The descent to this grasp once swung the elbow into the wall.
     ("battery_standing", dict(instance="battery6"), 5, True),
     # The hold re-measured at this keypose ran the way in into the wrist's limit: chosen again.
@@ -53,3 +57,24 @@ def test_a_planner_out_of_budget_is_a_recorded_failure(assets_dir):
 def test_unknown_task_is_a_clear_error(assets_dir):
     with pytest.raises(YodoError, match="unknown task 'spoon'"):
         make_env("spoon", assets_dir=assets_dir)
+
+
+def test_the_tray_goal_keeps_the_hand_upright(assets_dir):
+    """Whatever roll the cell has in the grip, the goal turns it about its own axis so that the
+    hand stands upright over the tray (its fingers straddle the side walls)."""
+    from scipy.spatial.transform import Rotation
+
+    env = make_env("battery_assembly", assets_dir=assets_dir)
+    env.reset(seed=0, options=dict(instance="battery5"))
+    oracle = Oracle(env, OracleConfig(seed=0))
+    for roll_deg in (0.0, 14.0, -30.0, 170.0):
+        tcp_T_obj = np.eye(4)
+        # Lying across the pads along the TCP's x axis, 9 mm below the TCP, turned by roll.
+        tcp_T_obj[:3, :3] = (Rotation.from_euler("y", 90, degrees=True)
+                             * Rotation.from_euler("z", roll_deg, degrees=True)).as_matrix()
+        tcp_T_obj[:3, 3] = [-0.03, 0.0, 0.009]
+        (R,) = oracle.goal_rotations(tcp_T_obj)
+        assert np.allclose(R[:3, 2], [1.0, 0.0, 0.0])  # the cell along the tray, flat end first
+        rec_R_tcp = R @ tcp_T_obj[:3, :3].T
+        assert np.allclose(rec_R_tcp[:, 2], [0.0, 0.0, -1.0], atol=1e-9), roll_deg
+    env.close()

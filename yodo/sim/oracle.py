@@ -139,7 +139,7 @@ class Oracle:
         world_T_rec = self.env.receptacle_pose
         now = self.arm.fk(self._q_cmd)[:3, :3]
         options = []
-        for R in self.goal_rotations():
+        for R in self.goal_rotations(tcp_T_obj):
             waypoints = self.insertion_waypoints(R, tcp_T_obj)  # receptacle_T_object
             key_tcp = world_T_rec @ waypoints[0] @ np.linalg.inv(tcp_T_obj)
             turn = Rotation.from_matrix(now.T @ key_tcp[:3, :3]).magnitude()
@@ -233,6 +233,8 @@ class Oracle:
         self.motion.hold(0.3)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
+        if env.task_name == "battery_assembly":  # the cell may have turned in the grip
+            waypoints = self.insertion_waypoints(self.goal_rotations(tcp_T_obj)[0], tcp_T_obj)
         if not self._path_clear(self._q_cmd, waypoints, tcp_T_obj, 0.0):
             # The hold moved during the transfer and the way in now runs into a joint limit:
             # choose again with the hold as it is, and go there from here.
@@ -303,14 +305,18 @@ class Oracle:
             out.append(pose(R, [centre[0], centre[1], height]))
         return out
 
-    def goal_rotations(self) -> list[np.ndarray]:
+    def goal_rotations(self, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
         """Final object orientations in the receptacle frame (its symmetric copies)."""
         env = self.env
         yaws = np.radians(np.arange(0, 360, 45))
         # The object is symmetric about its own axis: any rotation about it is a goal.
         if env.task_name == "battery_assembly":  # lying along the tray, flat end at the spring
             lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
-            return [lying @ _rot("z", a) for a in yaws]
+            # Of those, the one that keeps the hand upright: the fingers straddle the side
+            # walls, and a hand rolled about the cell (a cell that turned in the grip) dips a
+            # fingertip onto a rim as the cell is levelled in.
+            tcp_z = tcp_T_obj[:3, :3].T[:, 2]  # in the object's frame
+            return [lying @ _rot("z", -np.arctan2(tcp_z[1], tcp_z[0]))]
         ups = [_rot("z", a) for a in yaws]
         if env.task_name == "battery_standing":  # either end down
             return [R for up in ups for R in (up, up @ _rot("x", np.pi))]
