@@ -29,6 +29,9 @@ def assets_dir(built_assets, tmp_path_factory):
     # The cell turned about its axis in the grip on the way to the keypose: levelled in with the
     # hand rolled as planned, a fingertip landed on a side wall's rim and the cell stuck high.
     ("battery_assembly", dict(instance="battery7"), 3, False),
+    # A tray near the base with its spring end towards it: the cell's tilt on the way in folded
+    # the elbow past its limit from an upright grasp; a grasp tilted by 10 degrees puts it in.
+    ("battery_assembly", dict(instance="battery8"), 25, False),
     # The descent to this grasp once swung the elbow into the wall.
     ("battery_standing", dict(instance="battery6"), 5, True),
     # The hold re-measured at this keypose ran the way in into the wrist's limit: chosen again.

@@ -52,6 +52,11 @@ STANDING_TILT = np.radians(45.0)
 # Where neither 45 degree grasp can be reached: a cell whose axis points at a wall beside it
 # puts the wrist into the wall, and the other tilt out of reach.
 STANDING_TILT_FALLBACK = np.radians(30.0)
+# A tray near the base whose spring end faces the base: the cell goes in tilted nub end up, which
+# leans the wrist towards the base and folds the elbow past its limit. A grasp tilted about the
+# closing axis leans the wrist back out (it ends levelled as it began, so the fingertips still
+# clear the rims: the grasp's height allows for the tilt).
+TRAY_TILT_FALLBACK = np.radians(10.0)
 LIMIT_ROOM_RAD = 0.15
 KEY_RESTARTS = 6
 
@@ -271,7 +276,8 @@ class Oracle:
         task grasps with the gripper tilted by ``STANDING_TILT`` about its closing axis (the
         pads stay on the cell's sides) and ends tilted the other way. Last come the grasps
         tilted by ``STANDING_TILT_FALLBACK``: the wrist stays nearer above the cell, and the hand
-        ends tilted further the other way.
+        ends tilted further the other way. For the tray, grasps tilted by
+        ``TRAY_TILT_FALLBACK`` follow the upright one.
         """
         inst = self.env.episode.instance
         middle = np.mean(inst["bounds_m"], axis=0)
@@ -285,8 +291,12 @@ class Oracle:
         else:
             axis = world_T_obj[:3, 2]
             yaw = float(np.arctan2(axis[1], axis[0]))  # fingers close across the cell's axis
-        tilts = ([STANDING_TILT, -STANDING_TILT, STANDING_TILT_FALLBACK, -STANDING_TILT_FALLBACK]
-                 if self.env.task_name == "battery_standing" else [0.0])
+        if self.env.task_name == "battery_standing":
+            tilts = [STANDING_TILT, -STANDING_TILT, STANDING_TILT_FALLBACK, -STANDING_TILT_FALLBACK]
+        elif self.env.task_name == "battery_assembly":
+            tilts = [0.0, TRAY_TILT_FALLBACK, -TRAY_TILT_FALLBACK]
+        else:
+            tilts = [0.0]
         out = []
         for tilt in tilts:
             # Lowest fingertip corner above the table by 1.5 mm.
