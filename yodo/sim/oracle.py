@@ -283,8 +283,11 @@ class Oracle:
         middle = np.mean(inst["bounds_m"], axis=0)
         if self.env.task_name == "battery_assembly":
             # Towards the nub end by more than half a finger width: with the nub end tilted up,
-            # the fingers then rise faster than their lower corners dip towards the walls.
-            middle[2] += self.spec.finger_size_m[0] / 2 + 2 * MM
+            # the fingers then rise faster than their lower corners dip towards the walls. On a
+            # short cell, no further than keeps the pads on it: a cell held by its end pivots
+            # in the grip on the way.
+            middle[2] += min(self.spec.finger_size_m[0] / 2 + 2 * MM,
+                             (inst["extents_m"][2] - self.spec.finger_size_m[0]) / 2)
         centre = world_T_obj[:3, :3] @ middle + world_T_obj[:3, 3]
         if self.env.category == "gear":
             yaw = 0.0
