@@ -39,6 +39,9 @@ def assets_dir(built_assets, tmp_path_factory):
     # The cell's axis points at the wall: the 45 degree grasps put the wrist into it or out of
     # reach; a 30 degree grasp stands it.
     ("battery_standing", dict(instance="battery6"), 121999420, True),
+    # A platform beside the wall: the way down from the keypose, checked against the table
+    # alone, brought the forearm down onto the wall.
+    ("battery_standing", dict(instance="battery8"), 16, True),
 ])
 def test_oracle_solves_one_episode(assets_dir, task, options, seed, obstacle):
     env = make_env(task, assets_dir=assets_dir, obstacle=obstacle)

@@ -173,22 +173,25 @@ class Oracle:
         return None
 
     @functools.cached_property
-    def _table(self) -> CollisionChecker:
-        table = [o for o in self._checker().obstacles if o.name == "table"]
-        return CollisionChecker(self.arm, table, margin_m=0.002)
+    def _surroundings(self) -> CollisionChecker:
+        """The table and any obstacle: all that the arm must clear while the object is in
+        contact with the receptacle."""
+        around = [o for o in self._checker().obstacles if o.name != "receptacle"]
+        return CollisionChecker(self.arm, around, margin_m=0.002)
 
     def _path_clear(self, q, waypoints, tcp_T_obj, limit_room_rad: float) -> bool:
         """Whether the insertion waypoints past the keypose are reachable from joints q, one by
         one, with ``limit_room_rad`` to spare at every joint limit.
 
         Past the keypose the object touches the receptacle by design, so the way is only
-        checked against the table (the wrist must stay clear of it).
+        checked against the table and the obstacle (the wrist and forearm must stay clear of
+        them; a platform beside the wall once had the forearm come down on it).
         """
-        world_T_rec, table = self.env.receptacle_pose, self._table
+        world_T_rec, around = self.env.receptacle_pose, self._surroundings
         for wp in waypoints[1:]:
             step = self.motion.ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
             if (not step.success or not self._roomy(step.q, limit_room_rad)
-                    or table.in_collision(step.q)):
+                    or around.in_collision(step.q)):
                 return False
             q = step.q
         return True
