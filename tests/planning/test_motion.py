@@ -69,3 +69,16 @@ def test_move_line_out_of_reach_is_a_motion_failure(arm):
     with pytest.raises(MotionFailure, match="left the workspace") as failure:
         motion.move_line(goal, 0.5)
     assert failure.value.reason == "planning_failed"
+
+
+def test_line_reachable_foretells_move_line_and_sends_nothing(arm):
+    sent = []
+    motion = _motion(arm, sent)
+    near, far = arm.fk(READY), arm.fk(READY)
+    near[:3, 3] += (0.05, 0.0, 0.08)
+    far[:3, 3] += (2.0, 0.0, 0.0)
+    assert motion.line_reachable(READY, near, 0.06)
+    assert not motion.line_reachable(READY, far, 0.06)
+    assert sent == [] and np.array_equal(motion.q, READY)
+    motion.move_line(near, 0.06)  # what it foretold
+    assert np.linalg.norm(arm.fk(sent[-1])[:3, 3] - near[:3, 3]) < 1e-4

@@ -25,6 +25,8 @@ def assets_dir(built_assets, tmp_path_factory):
     # Centred and level, this gear stopped on the shaft's top when bore and shaft met at 1 mm.
     ("gear_insertion", dict(instance="gear2", clearance_mm=0.1), 1817441348, False),
     ("battery_standing", dict(instance="battery4"), 11, False),
+    # The first tilted grasp left a wrist joint at its limit: the lift had nowhere to go.
+    ("battery_standing", dict(instance="battery7"), 12, False),
     ("battery_assembly", dict(instance="battery5"), 3, False),
     # The cell turned about its axis in the grip on the way to the keypose: levelled in with the
     # hand rolled as planned, a fingertip landed on a side wall's rim and the cell stuck high.

@@ -106,7 +106,39 @@ class ArmMotion:
         and solving every control step instead cost as much as the rest of the oracle's
         motions together.
         """
-        start = self.arm.fk(self.q)
+        steps, knots = self._line_knots(self.q, world_T_tcp, speed)
+        q_from, s_from, k = self.q, 0.0, 0
+        for j, target in enumerate(knots, start=1):
+            s = j / len(knots)
+            res = self.ik(target, q_from, config=LINE_KNOT_IK)
+            if not res.success:
+                end = self._joint_space_end(world_T_tcp, self.q)
+                for u in np.linspace(0, 1, steps - k + 1)[1:]:
+                    self.send((1 - u) * self.q + u * end)
+                return
+            last = steps if j == len(knots) else int(np.floor(s * steps + 1e-9))
+            for k in range(k + 1, last + 1):
+                u = (k / steps - s_from) / (s - s_from)
+                self.send((1 - u) * q_from + u * res.q)
+            q_from, s_from = res.q, s
+
+    def line_reachable(self, q, world_T_tcp, speed: float) -> bool:
+        """Whether ``move_line`` from joints q would get to world_T_tcp (it sends nothing)."""
+        _, knots = self._line_knots(q, world_T_tcp, speed)
+        for target in knots:
+            res = self.ik(target, q, config=LINE_KNOT_IK)
+            if not res.success:
+                try:
+                    self._joint_space_end(world_T_tcp, q)
+                except MotionFailure:
+                    return False
+                return True
+            q = res.q
+        return True
+
+    def _line_knots(self, q, world_T_tcp, speed: float) -> tuple[int, list[np.ndarray]]:
+        """(control steps, knot poses) of the straight line from FK(q) to world_T_tcp."""
+        start = self.arm.fk(q)
         dist = np.linalg.norm(world_T_tcp[:3, 3] - start[:3, 3])
         ang = Rotation.from_matrix(start[:3, :3].T @ world_T_tcp[:3, :3]).magnitude()
         steps = max(1, int(np.ceil(max(dist / speed, ang / 0.5) / self.control_period_s)))
@@ -115,28 +147,17 @@ class ArmMotion:
         slerp = Slerp([0, 1], Rotation.from_matrix([start[:3, :3], world_T_tcp[:3, :3]]))
         # All knots' orientations at once: one scipy call per knot costs as much as its IK.
         rotations = slerp(np.arange(1, knots + 1) / knots).as_matrix()
-        q_from, s_from, k = self.q, 0.0, 0
-        for j in range(1, knots + 1):
-            s = j / knots
-            target = pose(rotations[j - 1], (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
-            res = self.ik(target, q_from, config=LINE_KNOT_IK)
-            if not res.success:
-                self._finish_in_joint_space(world_T_tcp, self.q, steps - k)
-                return
-            last = steps if j == knots else int(np.floor(s * steps + 1e-9))
-            for k in range(k + 1, last + 1):
-                u = (k / steps - s_from) / (s - s_from)
-                self.send((1 - u) * q_from + u * res.q)
-            q_from, s_from = res.q, s
+        fractions = np.arange(1, knots + 1) / knots
+        return steps, [pose(R, (1 - s) * start[:3, 3] + s * world_T_tcp[:3, 3])
+                       for R, s in zip(rotations, fractions)]
 
-    def _finish_in_joint_space(self, world_T_tcp, q, steps: int) -> None:
-        """Where the straight line runs into a joint limit, interpolate the joints instead to
-        an IK solution of the end pose, if one lies nearby (no swing through the workspace)."""
+    def _joint_space_end(self, world_T_tcp, q) -> np.ndarray:
+        """Where the straight line runs into a joint limit: an IK solution of the end pose
+        near q, to interpolate the joints to instead (no swing through the workspace)."""
         res = self.ik(world_T_tcp, q, restarts=5)
         if not res.success or np.abs(res.q - q).max() > 1.0:
             raise MotionFailure("planning_failed", "Cartesian step left the workspace")
-        for s in np.linspace(0, 1, steps + 1)[1:]:
-            self.send((1 - s) * q + s * res.q)
+        return res.q
 
     def gripper(self, opening: float, seconds: float) -> None:
         """Command the finger half-opening and hold the arm still for a while."""

@@ -172,6 +172,16 @@ class Oracle:
                     return waypoints, key_tcp, key.q
         return None
 
+    def _lifted(self, q) -> np.ndarray:
+        lift = self.arm.fk(q)
+        lift[2, 3] += self.cfg.lift_height_m
+        return lift
+
+    def _liftable(self, q) -> bool:
+        """Whether the lift from a grasp at joints q gets there: a tilted grasp can leave a
+        wrist joint at its limit, and the straight lift then has nowhere to go."""
+        return self.motion.line_reachable(q, self._lifted(q), self.cfg.speed_m_s)
+
     @functools.cached_property
     def _surroundings(self) -> CollisionChecker:
         """The table and any obstacle: all that the arm must clear while the object is in
@@ -217,6 +227,7 @@ class Oracle:
             # Where the straight descent from those joints ends (move_line tracks it from there).
             down = self.motion.ik(grasp, pre_q.q) if pre_q.success else pre_q
             if (down.success and not beside.in_collision(down.q)
+                    and self._liftable(down.q)
                     and self._goal(expected, self._checker(attached=(mesh, expected)))):
                 break
         else:
@@ -224,9 +235,7 @@ class Oracle:
         self.motion.move_free(pre, checker, pre_q.q)
         self.motion.move_line(grasp, cfg.speed_m_s)
         self.motion.gripper(0.0, cfg.grasp_close_s)
-        lift = self.arm.fk(self._q_cmd)
-        lift[2, 3] += cfg.lift_height_m
-        self.motion.move_line(lift, cfg.speed_m_s)
+        self.motion.move_line(self._lifted(self._q_cmd), cfg.speed_m_s)
 
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose
         world_T_rec = env.receptacle_pose
