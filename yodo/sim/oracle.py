@@ -331,7 +331,8 @@ class Oracle:
         return out
 
     def goal_rotations(self, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
-        """Final object orientations in the receptacle frame (its symmetric copies)."""
+        """Final object orientations in the receptacle frame (its symmetric copies), for the
+        object held in the hand as tcp_T_obj."""
         env = self.env
         yaws = np.radians(np.arange(0, 360, 45))
         # The object is symmetric about its own axis: any rotation about it is a goal.
