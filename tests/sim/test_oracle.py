@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from yodo.errors import YodoError
 from yodo.sim.oracle import Oracle, OracleConfig
@@ -70,8 +71,6 @@ def test_unknown_task_is_a_clear_error(assets_dir):
 def test_the_tray_goal_keeps_the_hand_upright(assets_dir):
     """Whatever roll the cell has in the grip, the goal turns it about its own axis so that the
     hand stands upright over the tray (its fingers straddle the side walls)."""
-    from scipy.spatial.transform import Rotation
-
     env = make_env("battery_assembly", assets_dir=assets_dir)
     env.reset(seed=0, options=dict(instance="battery5"))
     oracle = Oracle(env, OracleConfig(seed=0))

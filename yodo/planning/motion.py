@@ -112,9 +112,10 @@ class ArmMotion:
             s = j / len(knots)
             res = self.ik(target, q_from, config=LINE_KNOT_IK)
             if not res.success:
-                end = self._joint_space_end(world_T_tcp, self.q)
+                here = self.q
+                end = self._joint_space_end(world_T_tcp, here)
                 for u in np.linspace(0, 1, steps - k + 1)[1:]:
-                    self.send((1 - u) * self.q + u * end)
+                    self.send((1 - u) * here + u * end)
                 return
             last = steps if j == len(knots) else int(np.floor(s * steps + 1e-9))
             for k in range(k + 1, last + 1):
