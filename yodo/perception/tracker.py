@@ -105,8 +105,11 @@ class TrackerConfig:
     carve_keyframes: int = 2
     carve_spread_px: int = 1
     carve_tol_m: float = 0.001
-    background_tol_m: float = 0.003
-    background_tol_rel: float = 0.005
+    # Off the background beyond 1 mm + 0.1 % of the depth: 7 sigma of the difference of two
+    # frames of the cell camera's noise at 1 m. Coarser, a 6 mm gear lying flat on the table
+    # reads as table (3 mm + 0.5 % kept 70 of its 600 points at the cell camera's 0.94 m).
+    background_tol_m: float = 0.001
+    background_tol_rel: float = 0.001
     min_points: int = 30
     lost_confidence: float = 0.3  # a frame below it is poor; lost_patience of them, lost
     redetect_radius_px: int = 40
@@ -125,7 +128,9 @@ class TrackerConfig:
     free_space_tol_m: float = 0.003
     explained_m: float = 0.002  # a scene point this near the model is explained by it
     same_pose_m: float = 0.0005  # poses that place the box this alike need no comparing
-    lost_patience: int = 3  # consecutive poor frames before the track is lost
+    lost_patience: int = 3  # consecutive poor frames before the track may be lost
+    # ... when this share of the model, at the last pose, lies in space the camera sees empty
+    gone_fraction: float = 0.5
     seed: int = 0
 
 
@@ -156,7 +161,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
         require(isinstance(v, int) and v >= 0, k(name), f"must be an integer >= 0, got {v!r}")
     require(len(cfg.redetect_angles_deg) > 0, k("redetect_angles_deg"), "needs at least one angle")
     for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence", "trusted_quality",
-                 "redetect_min_score"):
+                 "redetect_min_score", "gone_fraction"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
 
@@ -334,6 +339,7 @@ class Tracker:
                                   icp_distance_m=cfg.icp_distances_m[-1] * 2)
         self._pose = world_T_object.copy()
         self._velocity = np.eye(4)
+        self._hand = None
         self._index = 0
         self._poor = 0
         self._lost, self._reason = False, ""
@@ -343,8 +349,30 @@ class Tracker:
         self._remember(frame, depth, pts_cam, pix, cam_T_obj, confidence=1.0)
         return self._result(frame, 1.0, len(pts_cam), 0, pix)
 
-    def step(self, frame: Frame, mask=None) -> TrackResult:
-        """Track into the next frame. mask: optional (H, W) bool the object must lie in."""
+    def predict(self, world_T_hand=None) -> np.ndarray:
+        """Where the object is expected in the next frame (world_T_object): carried by the hand
+        that holds it (world_T_hand: its pose from the kinematics this frame, or None when the
+        object is not held), else by constant velocity."""
+        if not self._started:
+            raise TrackerError("predict() before start()")
+        if world_T_hand is not None and self._hand is not None:
+            return np.asarray(world_T_hand, np.float64) @ invert(self._hand) @ self._pose
+        return self._velocity @ self._pose
+
+    def image_roi(self, frame: Frame, world_T_object, margin_m: float):
+        """Pixel rectangle (u0, v0, u1, v1) of the object's box at a pose, padded by margin_m,
+        or None out of view: where a step may look (for a caller's mask)."""
+        cam_T_obj = invert(np.asarray(frame.world_T_camera, np.float64)) @ world_T_object
+        return self._roi(frame.intrinsics, cam_T_obj, margin_m)
+
+    def step(self, frame: Frame, mask=None, *, world_T_hand=None) -> TrackResult:
+        """Track into the next frame.
+
+        mask: optional (H, W) bool the object must lie in (e.g. not the robot's own pixels).
+        world_T_hand: the pose, from the kinematics, of the hand that holds the object, or None
+        while it is not held. While held, the hand's motion predicts the object's, and a frame
+        the image cannot fit keeps the hand's prediction instead of losing the track.
+        """
         if not self._started:
             raise TrackerError("step() before start()")
         if self._lost:
@@ -352,25 +380,30 @@ class Tracker:
         cfg = self.cfg
         self._index += 1
         K = frame.intrinsics
+        held = world_T_hand is not None
+        world_T_pred = self.predict(world_T_hand)
+        if held:
+            world_T_hand = np.asarray(world_T_hand, np.float64).copy()
+        self._hand = world_T_hand
         try:
             depth = check_depth(frame.depth, K)
         except PerceptionError as e:
-            return self._lose(frame, str(e))
+            return self._poor_frame(frame, str(e), world_T_pred, held, None, None)
         cam_T_world = invert(np.asarray(frame.world_T_camera, np.float64))
-        cam_T_pred = cam_T_world @ self._velocity @ self._pose
+        cam_T_pred = cam_T_world @ world_T_pred
         roi = self._roi(K, cam_T_pred, cfg.recovery_margin_m)
         if roi is None:
-            return self._lose(frame, "object outside the view")
+            return self._left_view(frame, world_T_pred, held)
         # The evidence looks as far as a recovering fit may move the object; a re-detection or
         # a slide search, which may move it further, ask for a wider look.
         evidence = self._evidence(depth, K, mask, cam_T_pred, cfg.recovery_margin_m)
         if evidence is None:
-            return self._lose(frame, "object outside the view")
+            return self._left_view(frame, world_T_pred, held)
         starts, cam_T_feat, inliers, evidence = self._starts(frame, depth, mask, cam_T_pred, roi,
                                                              evidence)
         fits = [self._register(depth, K, mask, T, recovering) for T, recovering in starts]
         if all(isinstance(f, str) for f in fits):
-            return self._lose(frame, fits[0])
+            return self._poor_frame(frame, fits[0], world_T_pred, held, depth, cam_T_world)
         fits = [f for f in fits if not isinstance(f, str)]
         pts_cam, pix, fit_pix, fit = fits[0] if len(fits) == 1 else \
             max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
@@ -397,20 +430,16 @@ class Tracker:
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
             if roi is None:
-                return self._lose(frame, "object outside the view")
+                return self._left_view(frame, world_T_pred, held)
             pts_cam, pix = self._segment(depth, K, cam_T_obj, roi, cfg.box_margin_m, mask)
             fit_pix = pix
         visible = min(1.0, len(pts_cam) / (0.5 * self._ref_points))
         confidence = float(np.clip(found.quality * visible, 0.0, 1.0))
         if confidence < cfg.lost_confidence or len(pts_cam) < cfg.min_points:
-            self._poor += 1
-            if self._poor >= cfg.lost_patience:
-                return self._lose(frame, f"poor fit for {self._poor} frames "
-                                         f"(confidence {confidence:.2f})")
-            # Keep the last pose, not a bad fit; coast without velocity.
-            self._velocity = np.eye(4)
-            return self._result(frame, confidence, len(pts_cam), inliers, pix,
-                                reason="poor fit")
+            return self._poor_frame(frame, f"poor fit (confidence {confidence:.2f})",
+                                    world_T_pred, held, depth, cam_T_world,
+                                    confidence=confidence, points=len(pts_cam),
+                                    inliers=inliers, pix=pix)
         self._poor = 0
         world_T_obj = invert(cam_T_world) @ cam_T_obj
         self._velocity = world_T_obj @ invert(self._pose)
@@ -419,6 +448,44 @@ class Tracker:
         return self._result(frame, confidence, len(pts_cam), inliers, pix)
 
     # -- steps ----------------------------------------------------------------------------------
+    def _poor_frame(self, frame, reason, world_T_pred, held, depth, cam_T_world, *,
+                    confidence=0.0, points=0, inliers=0, pix=None) -> TrackResult:
+        """A frame the image could not fit: what the pose is, and whether the track is lost.
+
+        Held, the object goes where the hand takes it: the track re-localises from there next
+        frame, and is never lost while the hand holds it. Not held, the object is taken to
+        rest where it was last seen (an arm hovering over it hides it); the track is lost after
+        lost_patience such frames only when the image shows it gone from there: most of the
+        model in space seen empty. A hidden object's model lies behind what hides it.
+        """
+        cfg = self.cfg
+        self._poor += 1
+        if held:
+            self._pose = world_T_pred
+            self._velocity = np.eye(4)
+            return self._result(frame, confidence, points, inliers, pix,
+                                reason=f"{reason}: pose from the hand")
+        self._velocity = np.eye(4)  # keep the last pose, not a bad fit; coast without velocity
+        if self._poor >= cfg.lost_patience:
+            if depth is None:
+                return self._lose(frame, f"{reason}, {self._poor} frames")
+            cam_T_obj = cam_T_world @ self._pose
+            if self._roi(frame.intrinsics, cam_T_obj, 0.0) is None:
+                return self._lose(frame, "object outside the view")
+            model = transform(cam_T_obj, np.asarray(self._model(cam_T_obj).points))
+            gone = in_free_space(depth, frame.intrinsics, model, cfg.free_space_tol_m).mean()
+            if gone > cfg.gone_fraction:
+                return self._lose(frame, f"{reason} for {self._poor} frames and "
+                                         f"{100 * gone:.0f} % of the object's place seen empty")
+        return self._result(frame, confidence, points, inliers, pix, reason=reason)
+
+    def _left_view(self, frame, world_T_pred, held) -> TrackResult:
+        """Out of view: lost, unless the hand holds it (it comes back where the hand brings it)."""
+        if held:
+            return self._poor_frame(frame, "object outside the view", world_T_pred, True, None,
+                                    None)
+        return self._lose(frame, "object outside the view")
+
     def _lose(self, frame: Frame, reason: str) -> TrackResult:
         self._lost, self._reason = True, reason
         return self._result(frame, 0.0, 0, 0, None)

@@ -78,6 +78,9 @@ class Oracle:
                                 q=env.agent.arm_qpos(), opening=self.spec.half_stroke_m,
                                 seed=self.cfg.seed, planner_budget_s=self.cfg.planner_budget_s)
         self._key_q = None  # the keypose's joints, once a goal is chosen
+        # Where the episode is, for recorders that score per phase (yodo.sim.recording):
+        # approach, grasp (closing and lifting), transport, last_inch (from the keypose on).
+        self.phase = "approach"
 
     @property
     def _q_cmd(self) -> np.ndarray:
@@ -234,6 +237,7 @@ class Oracle:
             raise MotionFailure("planning_failed", "no grasp with a reachable goal")
         self.motion.move_free(pre, checker, pre_q.q)
         self.motion.move_line(grasp, cfg.speed_m_s)
+        self.phase = "grasp"
         self.motion.gripper(0.0, cfg.grasp_close_s)
         self.motion.move_line(self._lifted(self._q_cmd), cfg.speed_m_s)
 
@@ -246,7 +250,9 @@ class Oracle:
             raise MotionFailure("planning_failed", "no reachable goal orientation")
         # The keypose's joint solution is the one the rest of the way was checked from.
         waypoints, key_tcp, key_q = goal
+        self.phase = "transport"
         self.motion.move_free(key_tcp, checker, key_q)
+        self.phase = "last_inch"
         self.motion.hold(0.3)
         # Re-measure the object in the hand, as the trajectory is of the object, not the TCP.
         tcp_T_obj = np.linalg.inv(self.arm.fk(self._q_cmd)) @ env.object_pose

@@ -116,6 +116,9 @@ class YodoTaskEnv(BaseEnv):
         self._root, self._manifest = load_manifest(self.task.assets_dir, self.category)
         self._instances = {e["name"]: e for e in self._manifest["instances"]}
         self._camera = None
+        # Called after every command() step with no arguments: recorders (yodo.sim.recording)
+        # sample the cell at the camera's rate without the runner knowing of them.
+        self.control_listeners: list = []
         kwargs.setdefault("obs_mode", "none")
         kwargs.setdefault("reward_mode", "sparse")
         kwargs.setdefault("sim_backend", "physx_cpu")
@@ -313,6 +316,21 @@ class YodoTaskEnv(BaseEnv):
         fingers = self.agent.finger_qpos()
         return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
 
+    def background_depth(self) -> np.ndarray:
+        """The cell camera's depth of the scene as it is now without the object: the
+        reference image a real cell takes before the object is placed (the robot at home)."""
+        if self._camera is None:
+            self._camera = self._build_camera()
+        camera, robot = self._camera
+        for k, T in enumerate(robot.mesh_poses(self.agent.full_qpos())):
+            camera.set_pose(f"robot/{k}", T)
+        away = np.eye(4)
+        away[:3, 3] = (0.0, 0.0, -10.0)  # under the table, out of every view
+        camera.set_pose("object", away)
+        depth = camera.render(self.elapsed_s).depth
+        camera.set_pose("object", self.object_pose)
+        return depth
+
     def _build_camera(self):
         from yodo.robot.kinematics import RobotModel
         from yodo.sim.camera import make_camera
@@ -409,6 +427,8 @@ class YodoTaskEnv(BaseEnv):
             step()
         self._after_control_step()
         self._elapsed_steps += 1
+        for listener in self.control_listeners:
+            listener()
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
         """Keep the current arm targets for a while (settling after release)."""

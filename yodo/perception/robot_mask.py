@@ -1,0 +1,84 @@
+"""The robot's own pixels in a camera frame, from its kinematics (the self-filter, per pixel).
+
+The policy knows its joints and its robot's geometry, so it can say which pixels show the arm
+and the gripper: the links posed by forward kinematics (compliance device at rest, fingers at the
+measured opening) are ray-cast from the calibrated camera. A pixel is the robot's where its
+measured surface is not clearly in front of the posed robot, or where its point lies within a
+margin of a link: the passive compliance device deflects the real hand a few millimetres from
+where the kinematics put it, which shifts its silhouette. An object held in front of the fingers
+stays out of the mask; its points within the margin of a pad are lost to it, a sliver.
+
+`yodo.perception.segmentation.RobotFilter` does the same by distance alone, for whole clouds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+
+from yodo.observation import Frame
+from yodo.perception.cloud import backproject, invert, transform
+
+NTHREADS = 1
+
+
+class RobotMasker:
+    """mask(frame, arm_q, opening_m, roi) -> (H, W) bool of the robot's pixels."""
+
+    def __init__(self, spec=None, *, front_tol_m: float = 0.004, margin_m: float = 0.003):
+        from yodo.robot.cell_urdf import GripperSpec, cell_robot_urdf
+        from yodo.robot.kinematics import RobotModel
+
+        self.spec = spec or GripperSpec()
+        self.model = RobotModel(cell_robot_urdf(self.spec), geometry="collision")
+        self.front_tol_m, self.margin_m = float(front_tol_m), float(margin_m)
+        self._meshes = [(np.asarray(lm.mesh.vertices, np.float64), np.asarray(lm.mesh.faces,
+                                                                             np.uint32))
+                        for lm in self.model.links]
+
+    def full_q(self, arm_q, opening_m: float) -> np.ndarray:
+        """The URDF's joints for arm joints and a pad gap: device at rest, each finger at half."""
+        half = float(np.clip(opening_m, 0.0, self.spec.stroke_m)) / 2
+        return np.concatenate([np.asarray(arm_q, np.float64).reshape(7), np.zeros(4),
+                               [half, half]])
+
+    def mask(self, frame: Frame, arm_q, opening_m: float, roi=None) -> np.ndarray:
+        """The robot's pixels (only within roi = (u0, v0, u1, v1), inclusive, when given)."""
+        K = frame.intrinsics
+        H, W = K.height, K.width
+        u0, v0, u1, v1 = roi if roi is not None else (0, 0, W - 1, H - 1)
+        out = np.zeros((H, W), bool)
+        if u1 < u0 or v1 < v0:
+            return out
+        cam_T_world = invert(np.asarray(frame.world_T_camera, np.float64))
+        scene = o3d.t.geometry.RaycastingScene(nthreads=NTHREADS)
+        boxes = []
+        for (V, F), T in zip(self._meshes, self.model.mesh_poses(self.full_q(arm_q, opening_m))):
+            Vc = transform(cam_T_world @ T, V)
+            scene.add_triangles(o3d.core.Tensor(Vc.astype(np.float32)), o3d.core.Tensor(F))
+            boxes.append((Vc.min(0) - self.margin_m, Vc.max(0) + self.margin_m))
+        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+        rays = np.zeros((uu.size, 6), np.float32)
+        rays[:, 3] = (uu.reshape(-1) - K.cx) / K.fx
+        rays[:, 4] = (vv.reshape(-1) - K.cy) / K.fy
+        rays[:, 5] = 1.0
+        hit = scene.cast_rays(o3d.core.Tensor(rays), nthreads=NTHREADS)["t_hit"].numpy()
+        model_z = hit.reshape(vv.shape)  # along a ray with unit z: the model's z-depth
+        depth = np.asarray(frame.depth, np.float32)[v0:v1 + 1, u0:u1 + 1]
+        has = depth > 0
+        robot = np.isfinite(model_z) & (~has | (depth >= model_z - self.front_tol_m))
+        # Near a link, in 3D: the hand where the device has deflected it off its model.
+        pix = (vv * W + uu).reshape(-1)[(has & ~robot).reshape(-1)]
+        if pix.size:
+            pts, pix = backproject(frame.depth, K, pix)
+            near = np.zeros(len(pts), bool)
+            for lo, hi in boxes:
+                near |= np.all((pts >= lo) & (pts <= hi), axis=1)
+            if near.any():
+                d = scene.compute_distance(o3d.core.Tensor(pts[near].astype(np.float32)),
+                                           nthreads=NTHREADS).numpy()
+                close = pix[near][d < self.margin_m]
+                robot.reshape(-1)[(close // W - v0) * (u1 - u0 + 1) + close % W - u0] = True
+        out[v0:v1 + 1, u0:u1 + 1] = robot
+        return out
+
