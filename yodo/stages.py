@@ -47,7 +47,7 @@ STAGES: dict[str, Stage] = {
 BENCHES: dict[str, tuple[str, str]] = {
     "assets": ("yodo.bench.assets:run", "time generating both categories with their receptacles"),
     "camera": ("yodo.bench.camera:run", "ray-casting camera ms per 640x480 gray+depth frame, one core"),
-    "tracker": ("yodo.bench.tracker:run", "model-free 6-DoF tracker on synthetic RGBD sequences"),
+    "tracker": ("yodo.bench.tracker:run", "model-free 6-DoF tracker: suite=synthetic sequences, suite=cell oracle episodes"),
     "nunocs": ("yodo.bench.nunocs:run", "datagen samples/s, NUNOCS training samples/s and inference ms"),
     "sim": ("yodo.bench.sim:run", "real-time factor of the full cell (oracle episodes) and RRT* plan time, one core"),
     "receptacle": ("yodo.bench.receptacle:run", "receptacle pose from one depth image of the cell scene: mm and deg errors"),

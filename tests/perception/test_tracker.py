@@ -77,17 +77,25 @@ def test_lost_when_the_object_leaves_the_view(carry):
     assert not tr.step(frames[3]).lost
 
 
-def test_lost_on_empty_mask_and_missing_depth(carry):
+def test_a_hidden_object_keeps_its_pose_and_a_gone_one_is_lost(carry):
     spec, frames, gt, bg, oid = carry
-    tr = _started(carry)
-    res = tr.step(frames[1], mask=np.zeros(frames[1].depth.shape, bool))
-    assert res.lost and _all_finite(res) and res.points == 0
-    tr = _started(carry)
+    patience = TrackerConfig().lost_patience
     f = frames[1]
+    # The caller's mask leaves nothing, then depth goes missing: nothing says the object moved.
+    tr = _started(carry)
+    for k in range(patience + 2):
+        res = tr.step(f, mask=np.zeros(f.depth.shape, bool))
+        assert not res.lost and _all_finite(res)
+    tr = _started(carry)
     for depth in (np.zeros_like(f.depth), np.full_like(f.depth, np.nan)):
-        tr = _started(carry)
         res = tr.step(Frame(f.gray, depth, f.segmentation, f.intrinsics, f.world_T_camera))
-        assert res.lost and _all_finite(res)
+        assert not res.lost and _all_finite(res) and res.reason
+    # Its place seen empty (the background's depth there) for lost_patience frames: lost.
+    tr = _started(carry)
+    gone = Frame(f.gray, bg.copy(), f.segmentation, f.intrinsics, f.world_T_camera)
+    results = [tr.step(gone) for _ in range(patience)]
+    assert not any(r.lost for r in results[:-1])
+    assert results[-1].lost and "seen empty" in results[-1].reason and _all_finite(results[-1])
 
 
 def test_bad_start_is_a_clear_error(carry):

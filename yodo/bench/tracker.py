@@ -314,10 +314,19 @@ def _clutter(specs: list[ObjectSpec], spec: ObjectSpec) -> trimesh.Trimesh:
 
 
 def run(args: list[str]) -> dict:
+    """suite=synthetic (the default: these sequences) or suite=cell (`yodo.bench.tracker_cell`)."""
     import cv2
 
     from yodo.bench.camera import _one_core
 
+    suite = [a.partition("=")[2] for a in args if a.startswith("suite=")]
+    if suite and suite[-1] == "cell":
+        from yodo.bench.tracker_cell import run as run_cell
+
+        return run_cell(args)
+    if suite and suite[-1] != "synthetic":
+        raise ConfigError("suite", f"must be 'synthetic' or 'cell', got {suite[-1]!r}")
+    args = [a for a in args if not a.startswith("suite=")]
     opts, tracker_cfg = _parse(list(args))
     with tempfile.TemporaryDirectory() as tmp:
         if opts.assets:
@@ -361,6 +370,7 @@ def run(args: list[str]) -> dict:
     err = np.concatenate(all_err)
     dt = np.concatenate(all_t)
     return {
+        "suite": "synthetic",
         "sequences": opts.sequences,
         "frames_per_sequence": opts.frames,
         "rate_hz": RATE_HZ,

@@ -131,6 +131,15 @@ class TrackerConfig:
     lost_patience: int = 3  # consecutive poor frames before the track may be lost
     # ... when this share of the model, at the last pose, lies in space the camera sees empty
     gone_fraction: float = 0.5
+    # An object not held is still when this share of its last fitted pixels that nothing hides
+    # now (at least still_min_share of those with depth) reads within still_tol_m (+ the
+    # background's relative tolerance) of then.
+    still_tol_m: float = 0.001
+    # Held, a fit that places the object's box further than this from the hand's prediction
+    # is refused (the compliance device gives 5 mm; a grasp may slip a little more).
+    hand_slack_m: float = 0.008
+    still_agree: float = 0.9
+    still_min_share: float = 0.3
     seed: int = 0
 
 
@@ -138,7 +147,8 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     k = lambda name: f"{prefix}.{name}" if prefix else name  # noqa: E731
     for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
                  "ransac_threshold_m", "keyframe_angle_deg", "slide_weakness", "slide_range_m",
-                 "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m", "carve_tol_m"):
+                 "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m", "carve_tol_m",
+                 "still_tol_m", "hand_slack_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
@@ -161,7 +171,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
         require(isinstance(v, int) and v >= 0, k(name), f"must be an integer >= 0, got {v!r}")
     require(len(cfg.redetect_angles_deg) > 0, k("redetect_angles_deg"), "needs at least one angle")
     for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence", "trusted_quality",
-                 "redetect_min_score", "gone_fraction"):
+                 "redetect_min_score", "gone_fraction", "still_agree", "still_min_share"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
 
@@ -390,6 +400,14 @@ class Tracker:
         except PerceptionError as e:
             return self._poor_frame(frame, str(e), world_T_pred, held, None, None)
         cam_T_world = invert(np.asarray(frame.world_T_camera, np.float64))
+        if not held and self._still(depth, frame.world_T_camera):
+            # Nothing the image shows of the object has moved since the last fitted frame: it
+            # lies where it was. Fitting again would only add the fit's own jitter, which the
+            # keyframes then take in (a small gear drifted 6 mm and 10 degrees under a
+            # hovering arm, its fit quality perfect throughout).
+            self._poor, self._velocity = 0, np.eye(4)
+            pix, _, confidence, points, _ = self._still_ref
+            return self._result(frame, confidence, points, 0, pix)
         cam_T_pred = cam_T_world @ world_T_pred
         roi = self._roi(K, cam_T_pred, cfg.recovery_margin_m)
         if roi is None:
@@ -400,7 +418,7 @@ class Tracker:
         if evidence is None:
             return self._left_view(frame, world_T_pred, held)
         starts, cam_T_feat, inliers, evidence = self._starts(frame, depth, mask, cam_T_pred, roi,
-                                                             evidence)
+                                                             evidence, held)
         fits = [self._register(depth, K, mask, T, recovering) for T, recovering in starts]
         if all(isinstance(f, str) for f in fits):
             return self._poor_frame(frame, fits[0], world_T_pred, held, depth, cam_T_world)
@@ -427,6 +445,12 @@ class Tracker:
         for other in (cam_T_feat, cam_T_pred):
             if found.quality < cfg.trusted_quality and self._beats(evidence, other, cam_T_obj):
                 cam_T_obj, found = other, evidence(other)
+        if held and self._apart(cam_T_obj, cam_T_pred) > cfg.hand_slack_m:
+            # Held, the object cannot be far from where the hand took it: a cell seen side-on
+            # slid 45 mm along its axis in one fit while carried, its points all its own.
+            return self._poor_frame(frame, f"fit {1e3 * self._apart(cam_T_obj, cam_T_pred):.0f}"
+                                    f" mm from the hand's prediction", world_T_pred, held, depth,
+                                    cam_T_world, inliers=inliers)
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
             if roi is None:
@@ -478,6 +502,22 @@ class Tracker:
                 return self._lose(frame, f"{reason} for {self._poor} frames and "
                                          f"{100 * gone:.0f} % of the object's place seen empty")
         return self._result(frame, confidence, points, inliers, pix, reason=reason)
+
+    def _still(self, depth, world_T_camera) -> bool:
+        """Whether, seen from the same camera pose, the object's pixels of the last fitted
+        frame still read the same depth, but where something has come in front of them (an arm
+        passing over hides, not moves)."""
+        cfg = self.cfg
+        pix, ref, _, _, camera = self._still_ref
+        if not np.allclose(camera, world_T_camera, rtol=0.0, atol=1e-9):
+            return False
+        now = depth.reshape(-1)[pix]
+        seen = (now > 0) & (ref > 0)
+        tol = cfg.still_tol_m + cfg.background_tol_rel * ref
+        unhidden = seen & (now > ref - tol)
+        if unhidden.sum() < max(cfg.min_points, cfg.still_min_share * seen.sum()):
+            return False
+        return bool(np.mean(np.abs(now - ref)[unhidden] < tol[unhidden]) >= cfg.still_agree)
 
     def _left_view(self, frame, world_T_pred, held) -> TrackResult:
         """Out of view: lost, unless the hand holds it (it comes back where the hand brings it)."""
@@ -557,7 +597,7 @@ class Tracker:
             return cam_T_pred, 0
         return T, int(inl.sum())
 
-    def _starts(self, frame, depth, mask, cam_T_pred, roi, evidence):
+    def _starts(self, frame, depth, mask, cam_T_pred, roi, evidence, held=False):
         """Where to fit from: ([(camera_T_object, recovering)], the corners' pose or else the
         re-detected one or the prediction, corner inliers, the evidence (widened where a
         re-detection may have moved the object further))."""
@@ -565,6 +605,12 @@ class Tracker:
         K = frame.intrinsics
         cam_T_feat, inliers = self._features(frame.gray, depth, K, cam_T_pred, roi)
         starts = [(cam_T_feat, False)]
+        if held:
+            # The hand's prediction beats any re-detection: fit from it, closely and widely,
+            # and from the corners' motion where they agree.
+            if inliers < cfg.min_feature_inliers:
+                return [(cam_T_pred, False), (cam_T_pred, True)], cam_T_pred, 0, evidence
+            return starts + [(cam_T_pred, False)], cam_T_feat, inliers, evidence
         if inliers < cfg.min_feature_inliers or (inliers < cfg.trusted_corners and
                                                  self._beats(evidence, cam_T_pred, cam_T_feat)):
             # An abrupt push outran the flow (its coarse levels lock onto the still background
@@ -582,7 +628,9 @@ class Tracker:
                 else:  # the appearance is only roughly placed: fit from it closely and widely
                     inliers = 0
                     cam_T_feat = cam_T_seen
-                    starts = [(cam_T_seen, False), (cam_T_seen, True)]
+                    # ... and from the prediction: a patch half hidden by a finger can match
+                    # best on the finger, while the object lies where it was.
+                    starts = [(cam_T_seen, False), (cam_T_seen, True), (cam_T_pred, True)]
             else:
                 inliers, cam_T_feat = 0, cam_T_pred
         return starts, cam_T_feat, inliers, evidence
@@ -723,12 +771,16 @@ class Tracker:
             fit_pix = pix[fit.inliers]
         return pts_cam, pix, fit_pix, fit
 
-    def _close(self, Ta: np.ndarray, Tb: np.ndarray) -> bool:
-        """Whether the two poses place every point of the object's box within same_pose_m."""
+    def _apart(self, Ta: np.ndarray, Tb: np.ndarray) -> float:
+        """A bound on how far apart the two poses place a point of the object's box (m)."""
         D = invert(Ta) @ Tb
         reach = np.abs(np.stack([self._lo, self._hi])).max(0)
-        return bool(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
-                    * math.radians(rotation_angle_deg(D[:3, :3])) < self.cfg.same_pose_m)
+        return float(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
+                     * math.radians(rotation_angle_deg(D[:3, :3])))
+
+    def _close(self, Ta: np.ndarray, Tb: np.ndarray) -> bool:
+        """Whether the two poses place every point of the object's box within same_pose_m."""
+        return self._apart(Ta, Tb) < self.cfg.same_pose_m
 
     def _beats(self, evidence, cam_T_a: np.ndarray, cam_T_b: np.ndarray) -> bool:
         """Whether the image clearly prefers pose a to pose b (by slide_min_gain per point)."""
@@ -831,6 +883,9 @@ class Tracker:
                 self._prev_normals = self._prev_normals @ A[:3, :3].T
         self._models = {}  # the previous frame, and perhaps the keyframes, changed
         self._gray = np.asarray(frame.gray, np.uint8).copy()
+        # What the object's pixels read in this fitted frame: the stillness test's reference.
+        self._still_ref = (pix, depth.reshape(-1)[pix].copy(), confidence, len(pts_cam),
+                           np.asarray(frame.world_T_camera, np.float64).copy())
         self._patch = self._object_patch(self._gray, K, cam_T_obj)
         self._corners = self._detect(self._gray, depth, K, pix if fit_pix is None else fit_pix,
                                      obj_T_cam)

@@ -44,6 +44,7 @@ class CellRecording:
     object_pose: np.ndarray  # (N, 4, 4) world_T_object
     phase: np.ndarray  # (N,) str, one of PHASES
     mask0: np.ndarray  # (H, W) bool: the object's pixels in frame 0
+    visible_px: np.ndarray  # (N,) int: how many pixels show the object
     bounds: np.ndarray  # (2, 3) object-frame box
     extra: dict = field(default_factory=dict)
 
@@ -69,7 +70,7 @@ class CellRecording:
             gray=self.gray, depth=_depth_code(self.depth), t=self.t, arm_q=self.arm_q,
             opening_m=self.opening_m, opening_cmd_m=self.opening_cmd_m,
             object_pose=self.object_pose, phase=self.phase.astype(str), mask0=self.mask0,
-            bounds=self.bounds)
+            visible_px=self.visible_px, bounds=self.bounds)
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         return atomic_write_bytes(path, buf.getvalue())
@@ -92,7 +93,7 @@ class CellRecording:
                        depth=_depth_decode(a["depth"]), t=a["t"], arm_q=a["arm_q"],
                        opening_m=a["opening_m"], opening_cmd_m=a["opening_cmd_m"],
                        object_pose=a["object_pose"], phase=a["phase"], mask0=a["mask0"],
-                       bounds=a["bounds"])
+                       visible_px=a["visible_px"], bounds=a["bounds"])
         except (OSError, KeyError, ValueError, SyntaxError, zipfile.BadZipFile) as e:
             raise ArtifactError(f"corrupt cell recording {path}: {e}") from None
 
@@ -126,12 +127,14 @@ def record_oracle_episode(env, *, seed: int, options: dict, oracle_cfg=None) -> 
             return
         obs = env.observe()
         f = obs.frame
+        camera, _ = env._camera
+        seen = f.segmentation == camera.actor_ids()["object"]
         if not rows:
-            camera, _ = env._camera
-            first["mask"] = f.segmentation == camera.actor_ids()["object"]
+            first["mask"] = seen
             first["K"], first["T"] = f.intrinsics, f.world_T_camera
         rows.append((now, f.gray, f.depth, obs.arm_qpos, obs.gripper_opening_m,
-                     env.agent.gripper.opening_target, env.object_pose, oracle.phase))
+                     env.agent.gripper.opening_target, env.object_pose, oracle.phase,
+                     int(seen.sum())))
 
     sample()  # frame 0: the object at rest, the robot at home
     env.control_listeners.append(sample)
@@ -154,5 +157,5 @@ def record_oracle_episode(env, *, seed: int, options: dict, oracle_cfg=None) -> 
         depth=_depth_decode(_depth_code(np.stack(cols[2]))), t=np.asarray(cols[0], np.float64),
         arm_q=np.stack(cols[3]), opening_m=np.asarray(cols[4], np.float64),
         opening_cmd_m=np.asarray(cols[5], np.float64), object_pose=np.stack(cols[6]),
-        phase=np.asarray(cols[7]), mask0=first["mask"],
+        phase=np.asarray(cols[7]), mask0=first["mask"], visible_px=np.asarray(cols[8]),
         bounds=np.asarray(inst["bounds_m"], np.float64))

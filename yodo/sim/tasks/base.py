@@ -317,18 +317,22 @@ class YodoTaskEnv(BaseEnv):
         return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
 
     def background_depth(self) -> np.ndarray:
-        """The cell camera's depth of the scene as it is now without the object: the
-        reference image a real cell takes before the object is placed (the robot at home)."""
+        """The cell camera's depth of the static cell: no object, no robot. A real cell composes
+        it from captures with the arm in different places (per pixel, the farthest reading);
+        the robot's own pixels are the kinematics' to remove (yodo.perception.robot_mask). With
+        the arm at home in it, the table the arm hid there reads as foreground once it moves."""
         if self._camera is None:
             self._camera = self._build_camera()
         camera, robot = self._camera
-        for k, T in enumerate(robot.mesh_poses(self.agent.full_qpos())):
-            camera.set_pose(f"robot/{k}", T)
         away = np.eye(4)
         away[:3, 3] = (0.0, 0.0, -10.0)  # under the table, out of every view
-        camera.set_pose("object", away)
+        names = ["object"] + [f"robot/{k}" for k in range(len(robot.links))]
+        for name in names:
+            camera.set_pose(name, away)
         depth = camera.render(self.elapsed_s).depth
         camera.set_pose("object", self.object_pose)
+        for k, T in enumerate(robot.mesh_poses(self.agent.full_qpos())):
+            camera.set_pose(f"robot/{k}", T)
         return depth
 
     def _build_camera(self):
