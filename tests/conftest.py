@@ -38,3 +38,25 @@ def run_yodo(*args: str, cwd: Path | None = None, timeout: float = 300) -> subpr
     env = dict(os.environ)
     return subprocess.run([sys.executable, "-m", "yodo.cli", *args], cwd=cwd or REPO, env=env,
                           capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def assets_dir(built_assets, tmp_path_factory) -> Path:
+    """One folder with gear/ and battery/ (links to the session's builds), as stages take it."""
+    root = tmp_path_factory.mktemp("assets_dir")
+    for category, (manifest_dir, _) in built_assets.items():
+        (root / category).symlink_to(manifest_dir)
+    return root
+
+
+@pytest.fixture(scope="session")
+def gear_recording(assets_dir):
+    """One whole oracle gear-insertion episode recorded in the cell (about 7 s)."""
+    from yodo.sim.oracle_stage import make_env
+    from yodo.sim.recording import record_oracle_episode
+
+    env = make_env("gear_insertion", assets_dir=str(assets_dir))
+    try:
+        return record_oracle_episode(env, seed=2, options=dict(instance="gear2", clearance_mm=0.5))
+    finally:
+        env.close()

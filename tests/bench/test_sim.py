@@ -8,10 +8,8 @@ from yodo.bench.sim import run
 from yodo.errors import ConfigError
 
 
-def test_sim_bench_reports_the_cell_and_the_planner(built_assets, tmp_path):
-    for category, (path, _) in built_assets.items():
-        (tmp_path / category).symlink_to(path)
-    out = run(["episodes=1", f"assets={tmp_path}"])
+def test_sim_bench_reports_the_cell_and_the_planner(assets_dir):
+    out = run(["episodes=1", f"assets={assets_dir}"])
     assert out["episodes"] == 2 and out["oracle_success_rate"] == 1.0, out["oracle_failures"]
     assert out["plans"] >= 2 and 0 < out["rrt_plan_s_median"] <= out["rrt_plan_s_p90"]
     # The cell's own figure leaves the oracle's planning and IK out; the others add them.

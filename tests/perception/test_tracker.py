@@ -14,11 +14,8 @@ from yodo.perception.tracker import (ThreadedTracker, Tracker, TrackerConfig, Tr
 
 
 @pytest.fixture(scope="module")
-def specs(built_assets, tmp_path_factory):
-    root = tmp_path_factory.mktemp("tracker_assets")
-    for category, (path, _) in built_assets.items():
-        (root / category).symlink_to(path)
-    return {s.name: s for s in load_specs(root)}
+def specs(assets_dir):
+    return {s.name: s for s in load_specs(assets_dir)}
 
 
 @pytest.fixture(scope="module")

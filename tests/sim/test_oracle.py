@@ -11,14 +11,6 @@ from yodo.sim.oracle import Oracle, OracleConfig
 from yodo.sim.oracle_stage import make_env
 
 
-@pytest.fixture(scope="module")
-def assets_dir(built_assets, tmp_path_factory):
-    root = tmp_path_factory.mktemp("oracle_assets")
-    for category, (manifest_dir, _) in built_assets.items():
-        (root / category).symlink_to(manifest_dir)
-    return str(root)
-
-
 @pytest.mark.parametrize("task,options,seed,obstacle", [
     # At 0.1 mm, with bore and shaft at the 1 mm contact offset, gear3 ended on the shaft's top
     # in 1 of 12 seeded episodes (seed 11); at the fit's 10 um offset all 12 go in.

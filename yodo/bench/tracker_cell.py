@@ -36,6 +36,7 @@ from yodo.errors import ConfigError
 
 TASKS = ("gear_insertion", "battery_standing", "battery_assembly")
 PHASES = ("approach", "grasp", "transport", "last_inch")
+ORACLE_ATTEMPTS = 3
 
 
 @dataclass
@@ -113,7 +114,15 @@ def recording_for(ep: dict, assets: Path, cache: str):
             path.unlink()  # a damaged cache entry is recorded again
     env = make_env(ep["task"], assets_dir=str(assets), obstacle=ep["obstacle"])
     try:
-        rec = record_oracle_episode(env, seed=ep["seed"], options=dict(ep["options"]))
+        # The suite measures tracking through a whole manipulation: an episode whose oracle
+        # failed (a cell that rolled off) is recorded again at the next seed, as a failed demo is.
+        for attempt in range(ORACLE_ATTEMPTS):
+            seed = ep["seed"] if attempt == 0 else int(
+                np.random.SeedSequence([ep["seed"], attempt]).generate_state(1)[0] % 2**31)
+            rec = record_oracle_episode(env, seed=seed, options=dict(ep["options"]))
+            rec.meta["attempts"] = attempt + 1
+            if rec.meta["oracle_success"]:
+                break
     finally:
         env.close()
     if path is not None:
@@ -121,9 +130,10 @@ def recording_for(ep: dict, assets: Path, cache: str):
     return rec
 
 
-def track_recording(rec, cfg=None, *, robot_filter=True, hand_prior=True):
-    """Run the tracker over a recording as a policy would: per-frame errors (N-1, 3), step
-    seconds (N-1, 2: wall, CPU), lost flags and results, for frames 1..N-1."""
+def track_recording(rec, cfg=None, *, robot_filter=True, hand_prior=True, frames=None):
+    """Run the tracker over a recording as a policy would, from frame 0 (its mask and pose)
+    over frames (indices, increasing; by default all the others): per-frame errors (n, 3), step
+    seconds (n, 2: wall, CPU), lost flags and results."""
     from yodo.bench.tracker import pose_errors
     from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
     from yodo.perception.tracker import TrackerConfig
@@ -133,7 +143,7 @@ def track_recording(rec, cfg=None, *, robot_filter=True, hand_prior=True):
     tracker = CellTracker(tracking, background_depth=rec.background)
     tracker.start(rec.observation(0), rec.mask0, rec.object_pose[0], bounds=rec.bounds)
     errs, times, lost, results = [], [], [], []
-    for i in range(1, len(rec)):
+    for i in range(1, len(rec)) if frames is None else frames:
         held = holds_object(rec.opening_cmd_m[i], rec.opening_m[i],
                             min_gap_m=tracking.hold_min_gap_m)
         obs = rec.observation(i)
@@ -171,6 +181,7 @@ def _one_episode(job):
     phase = rec.phase[1:]
     first_lost = int(np.argmax(lost)) if lost.any() else None
     row = dict(episode=episode_name(ep), frames=len(rec), oracle_success=rec.meta["oracle_success"],
+               oracle_attempts=rec.meta.get("attempts", 1), recorded_seed=rec.meta["seed"],
                hidden_frames=int((rec.visible_px[1:] == 0).sum()),
                poor_frames=int(sum(bool(r.reason) for r in results)),
                lost=bool(lost.any()), lost_at=None if first_lost is None else first_lost + 1,
@@ -231,6 +242,7 @@ def run(args: list[str]) -> dict:
     result = dict(suite="cell", episodes=len(rows),
                   lost_episodes=int(sum(r["lost"] for r in rows)),
                   oracle_failures=int(sum(not r["oracle_success"] for r in rows)),
+                  oracle_retries=int(sum(r["oracle_attempts"] - 1 for r in rows)),
                   frames=int(len(err)), rate_hz=10.0,
                   hidden_frames=int(sum(r["hidden_frames"] for r in rows)),
                   poor_frames=int(sum(r["poor_frames"] for r in rows)),

@@ -97,6 +97,7 @@ class TrackerConfig:
     keyframe_capacity: int = 15
     keyframe_min_confidence: float = 0.6
     model_keyframes: int = 2
+    model_previous: bool = True
     # Scene points where the first keyframe or one of this many nearest keyframes saw empty
     # space (relative to the object) are not the object: a rigid object's points never move
     # there. They are a hand or finger that came in since; 0 turns this off. The keyframes' depth is min-filtered over
@@ -135,11 +136,17 @@ class TrackerConfig:
     # now (at least still_min_share of those with depth) reads within still_tol_m (+ the
     # background's relative tolerance) of then.
     still_tol_m: float = 0.001
+    still_agree: float = 0.9
+    still_min_share: float = 0.3
+    still_median_m: float = 0.0002  # and their median change stays within this
     # Held, a fit that places the object's box further than this from the hand's prediction
     # is refused (the compliance device gives 5 mm; a grasp may slip a little more).
     hand_slack_m: float = 0.008
-    still_agree: float = 0.9
-    still_min_share: float = 0.3
+    # Held, each fit moves the filtered pose in the hand by this share of the way to it.
+    hand_gain: float = 0.3
+    # Not held, a fit that moves the object further than this from the prediction is taken
+    # only when the prediction no longer explains the image (its quality below lost_confidence).
+    rest_jump_m: float = 0.01
     seed: int = 0
 
 
@@ -148,7 +155,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     for name in ("voxel_m", "normal_radius_m", "recovery_distance_m", "tukey_k_m",
                  "ransac_threshold_m", "keyframe_angle_deg", "slide_weakness", "slide_range_m",
                  "slide_step_m", "free_space_tol_m", "explained_m", "same_pose_m", "carve_tol_m",
-                 "still_tol_m", "hand_slack_m"):
+                 "still_tol_m", "still_median_m", "hand_slack_m", "rest_jump_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
@@ -163,6 +170,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
                  "model_keyframes", "min_points", "lost_patience", "corner_min_distance_px"):
         v = getattr(cfg, name)
         require(isinstance(v, int) and v > 0, k(name), f"must be a positive integer, got {v!r}")
+    require(0 < cfg.hand_gain <= 1, k("hand_gain"), f"must be in (0, 1], got {cfg.hand_gain!r}")
     require(cfg.keyframe_capacity >= 2, k("keyframe_capacity"), "must be >= 2")
     require(cfg.gate in ("box", "cylinder"), k("gate"), f"must be 'box' or 'cylinder', got "
                                                          f"{cfg.gate!r}")
@@ -174,6 +182,15 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
                  "redetect_min_score", "gone_fraction", "still_agree", "still_min_share"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
+
+
+def blend(Ta: np.ndarray, Tb: np.ndarray, w: float) -> np.ndarray:
+    """The pose w of the way from Ta to Tb (rotation along the geodesic)."""
+    out = np.eye(4)
+    d = Rotation.from_matrix(Ta[:3, :3].T @ Tb[:3, :3]).as_rotvec()
+    out[:3, :3] = Ta[:3, :3] @ Rotation.from_rotvec(w * d).as_matrix()
+    out[:3, 3] = (1 - w) * Ta[:3, 3] + w * Tb[:3, 3]
+    return out
 
 
 class TrackerError(YodoError):
@@ -350,6 +367,7 @@ class Tracker:
         self._pose = world_T_object.copy()
         self._velocity = np.eye(4)
         self._hand = None
+        self._hand_T_obj = None  # held: the filtered pose of the object in the hand
         self._index = 0
         self._poor = 0
         self._lost, self._reason = False, ""
@@ -391,6 +409,9 @@ class Tracker:
         self._index += 1
         K = frame.intrinsics
         held = world_T_hand is not None
+        self._mask = mask
+        if not held:
+            self._hand_T_obj = None
         world_T_pred = self.predict(world_T_hand)
         if held:
             world_T_hand = np.asarray(world_T_hand, np.float64).copy()
@@ -423,6 +444,17 @@ class Tracker:
         if all(isinstance(f, str) for f in fits):
             return self._poor_frame(frame, fits[0], world_T_pred, held, depth, cam_T_world)
         fits = [f for f in fits if not isinstance(f, str)]
+        if held:
+            # Held, the object cannot be far from where the hand took it: a cell seen side-on
+            # slid 45 mm along its axis in one fit while carried, its points all its own, and
+            # corners that agreed on a wrong motion start a fit far off.
+            near = [f for f in fits if self._apart(f[3].cam_T_obj, cam_T_pred) <= cfg.hand_slack_m]
+            if not near:
+                far = min(self._apart(f[3].cam_T_obj, cam_T_pred) for f in fits)
+                return self._poor_frame(frame, f"fit {1e3 * far:.0f} mm from the hand's "
+                                        f"prediction", world_T_pred, held, depth, cam_T_world,
+                                        inliers=inliers)
+            fits = near
         pts_cam, pix, fit_pix, fit = fits[0] if len(fits) == 1 else \
             max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
         # A slide the surface leaves free shows as the model overhanging free space, or the box
@@ -443,14 +475,21 @@ class Tracker:
         # ICP follows what its gate holds: a finger pressed on a cell's end drags it along the
         # axis. Keep the feature motion or the prediction where the image says so.
         for other in (cam_T_feat, cam_T_pred):
+            if held and self._apart(other, cam_T_pred) > cfg.hand_slack_m:
+                continue
             if found.quality < cfg.trusted_quality and self._beats(evidence, other, cam_T_obj):
                 cam_T_obj, found = other, evidence(other)
-        if held and self._apart(cam_T_obj, cam_T_pred) > cfg.hand_slack_m:
-            # Held, the object cannot be far from where the hand took it: a cell seen side-on
-            # slid 45 mm along its axis in one fit while carried, its points all its own.
-            return self._poor_frame(frame, f"fit {1e3 * self._apart(cam_T_obj, cam_T_pred):.0f}"
-                                    f" mm from the hand's prediction", world_T_pred, held, depth,
-                                    cam_T_world, inliers=inliers)
+        jump = self._apart(cam_T_obj, cam_T_pred)
+        if held and jump > cfg.hand_slack_m:
+            return self._poor_frame(frame, f"fit {1e3 * jump:.0f} mm from the hand's prediction",
+                                    world_T_pred, held, depth, cam_T_world, inliers=inliers)
+        if not held and jump > cfg.rest_jump_m and \
+                evidence(cam_T_pred).quality >= cfg.lost_confidence:
+            # Not held, the object moves only when something pushes it away from where it was,
+            # and the image then shows that place empty. Where the prediction still explains
+            # the image, a fit far off slid along a direction the surface leaves free (a cell
+            # let go on its platform, seen side-on, slid 20 mm down its axis).
+            cam_T_obj, found = cam_T_pred, evidence(cam_T_pred)
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
             if roi is None:
@@ -466,6 +505,15 @@ class Tracker:
                                     inliers=inliers, pix=pix)
         self._poor = 0
         world_T_obj = invert(cam_T_world) @ cam_T_obj
+        if held:
+            # In the hand, the object's pose relative to it changes only slowly (the compliance
+            # device, a slip): filter that, not the image's jitter of each fit.
+            hand_T_obj = invert(world_T_hand) @ world_T_obj
+            if self._hand_T_obj is not None:
+                hand_T_obj = blend(self._hand_T_obj, hand_T_obj, cfg.hand_gain)
+            self._hand_T_obj = hand_T_obj
+            world_T_obj = world_T_hand @ hand_T_obj
+            cam_T_obj = cam_T_world @ world_T_obj
         self._velocity = world_T_obj @ invert(self._pose)
         self._pose = world_T_obj
         self._remember(frame, depth, pts_cam, pix, cam_T_obj, confidence, fit_pix)
@@ -487,6 +535,18 @@ class Tracker:
         if held:
             self._pose = world_T_pred
             self._velocity = np.eye(4)
+            if depth is not None and self._poor >= cfg.lost_patience:
+                # The view has outgrown the local model (a cell turned upright in the hand shows
+                # an end and a side it never showed lying): take the object's points where the
+                # hand has it as the model to fit the next frames to.
+                cam_T_obj = cam_T_world @ world_T_pred
+                roi = self._roi(frame.intrinsics, cam_T_obj, cfg.box_margin_m)
+                if roi is not None:
+                    pts, pix = self._segment(depth, frame.intrinsics, cam_T_obj, roi,
+                                             cfg.box_margin_m, self._mask)
+                    if len(pts) >= cfg.min_points:
+                        self._remember(frame, depth, pts, pix, cam_T_obj, 0.0)
+                        points = len(pts)
             return self._result(frame, confidence, points, inliers, pix,
                                 reason=f"{reason}: pose from the hand")
         self._velocity = np.eye(4)  # keep the last pose, not a bad fit; coast without velocity
@@ -508,8 +568,10 @@ class Tracker:
         frame still read the same depth, but where something has come in front of them (an arm
         passing over hides, not moves)."""
         cfg = self.cfg
-        pix, ref, _, _, camera = self._still_ref
-        if not np.allclose(camera, world_T_camera, rtol=0.0, atol=1e-9):
+        pix, ref, confidence, _, camera = self._still_ref
+        # Only a confident fit is worth keeping: a doubtful one is fitted again.
+        if confidence < cfg.keyframe_min_confidence or \
+                not np.allclose(camera, world_T_camera, rtol=0.0, atol=1e-9):
             return False
         now = depth.reshape(-1)[pix]
         seen = (now > 0) & (ref > 0)
@@ -517,7 +579,11 @@ class Tracker:
         unhidden = seen & (now > ref - tol)
         if unhidden.sum() < max(cfg.min_points, cfg.still_min_share * seen.sum()):
             return False
-        return bool(np.mean(np.abs(now - ref)[unhidden] < tol[unhidden]) >= cfg.still_agree)
+        diff = (now - ref)[unhidden]
+        # The median too: a gear let go 1 mm above its seat drops less than the per-pixel
+        # tolerance, but all its pixels move together.
+        return bool(np.mean(np.abs(diff) < tol[unhidden]) >= cfg.still_agree
+                    and abs(float(np.median(diff))) < cfg.still_median_m)
 
     def _left_view(self, frame, world_T_pred, held) -> TrackResult:
         """Out of view: lost, unless the hand holds it (it comes back where the hand brings it)."""
@@ -737,8 +803,9 @@ class Tracker:
         nearest = self._pool.nearest(cam_T_obj[:3, :3], self.cfg.model_keyframes)
         keys = tuple(kf.key for kf in nearest)
         if keys not in self._models:
-            parts = [(self._prev_points, self._prev_normals)]
-            parts += [(kf.points, kf.normals) for kf in nearest]
+            parts = [(kf.points, kf.normals) for kf in nearest]
+            if self.cfg.model_previous or not parts:
+                parts.append((self._prev_points, self._prev_normals))
             self._models[keys] = o3d_cloud(np.concatenate([p for p, _ in parts]),
                                            np.concatenate([n for _, n in parts]))
         return self._models[keys]
@@ -772,11 +839,19 @@ class Tracker:
         return pts_cam, pix, fit_pix, fit
 
     def _apart(self, Ta: np.ndarray, Tb: np.ndarray) -> float:
-        """A bound on how far apart the two poses place a point of the object's box (m)."""
+        """A bound on how far apart the two poses place a point of the object's box (m); with
+        the cylinder gate, modulo a turn about the object's z axis, which it declares symmetric
+        (a cell's spin is unobservable, and ICP turns it freely)."""
         D = invert(Ta) @ Tb
-        reach = np.abs(np.stack([self._lo, self._hi])).max(0)
-        return float(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
-                     * math.radians(rotation_angle_deg(D[:3, :3])))
+        if self.cfg.gate != "cylinder":
+            reach = np.abs(np.stack([self._lo, self._hi])).max(0)
+            return float(np.linalg.norm(D[:3, 3]) + np.linalg.norm(reach)
+                         * math.radians(rotation_angle_deg(D[:3, :3])))
+        c = (self._lo[:2] + self._hi[:2]) / 2
+        ends = np.array([[c[0], c[1], self._lo[2]], [c[0], c[1], self._hi[2]]])
+        shift = np.linalg.norm(ends @ D[:3, :3].T + D[:3, 3] - ends, axis=1).max()
+        tilt = math.acos(float(np.clip(D[2, 2], -1.0, 1.0)))
+        return float(shift + np.linalg.norm((self._hi[:2] - self._lo[:2]) / 2) * tilt)
 
     def _close(self, Ta: np.ndarray, Tb: np.ndarray) -> bool:
         """Whether the two poses place every point of the object's box within same_pose_m."""

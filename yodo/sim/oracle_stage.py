@@ -82,7 +82,7 @@ def make_env(task: str, *, assets_dir: str, obstacle: bool = False, cell=None):
 
     if task not in TASK_IDS:
         raise YodoError(f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
-    task_cfg = TaskConfig(assets_dir=assets_dir, obstacle=obstacle)
+    task_cfg = TaskConfig(assets_dir=str(assets_dir), obstacle=obstacle)
     if cell is not None:
         task_cfg.cell = cell
     env = gym.make(TASK_IDS[task], task=task_cfg)

@@ -1,0 +1,45 @@
+"""The robot's pixels from its kinematics against the camera's ground-truth labels."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from yodo.perception.robot_mask import RobotMasker
+from yodo.robot.kinematics import ArmModel
+from yodo.sim.cell import HOME_QPOS
+from yodo.sim.oracle import TOOL_DOWN
+from yodo.sim.oracle_stage import make_env
+
+
+def test_the_mask_covers_the_arm_and_spares_the_object_beneath_it(assets_dir):
+    env = make_env("gear_insertion", assets_dir=assets_dir)
+    try:
+        env.reset(seed=3, options=dict(instance="gear1", clearance_mm=5.0))
+        obj = env.object_pose
+        # The open fingers 12 mm above the gear's top face, astride it.
+        target = np.eye(4)
+        target[:3, :3] = TOOL_DOWN
+        target[:3, 3] = obj[:3, 3] + [0.0, 0.0, env.episode.instance["extents_m"][2] + 0.012
+                                      + env.agent.spec.pad_height_m / 2]
+        ik = ArmModel(env.agent.spec).ik(target, q_seed=HOME_QPOS)
+        assert ik.success
+        env.agent.place(ik.q, env.agent.spec.half_stroke_m)
+        obs = env.observe()
+        camera, _ = env._camera
+        ids = camera.actor_ids()
+        seg = obs.frame.segmentation
+        robot = np.isin(seg, [v for k, v in ids.items() if k.startswith("robot/")])
+        gear = seg == ids["object"]
+        assert gear.sum() > 300 and robot.sum() > 5000
+        mask = RobotMasker(env.agent.spec).mask(obs.frame, obs.arm_qpos, obs.gripper_opening_m)
+        assert (mask & robot).sum() >= 0.99 * robot.sum()
+        assert (mask & gear).sum() <= 0.02 * gear.sum()
+        # Within a region: the same pixels there, none outside.
+        roi = (200, 150, 400, 330)
+        part = RobotMasker(env.agent.spec).mask(obs.frame, obs.arm_qpos, obs.gripper_opening_m,
+                                                roi)
+        inside = np.zeros_like(part)
+        inside[150:331, 200:401] = True
+        assert np.array_equal(part, mask & inside)
+    finally:
+        env.close()
