@@ -195,6 +195,9 @@ def _one_episode(job):
 
 
 def _pinned(cores: list[int], counter) -> None:
+    """Pool initializer: each worker on a core of its own. One core is also what makes a
+    track the same on every run: some of Open3D's threads ignore OMP_NUM_THREADS, and their
+    summation order moved poses by 1e-16 m, which a few hundred frames later decided a fit."""
     import cv2
 
     with counter.get_lock():
@@ -228,8 +231,13 @@ def run(args: list[str]) -> dict:
         cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
         workers = min(opts.workers, len(jobs), len(cores))
         if workers == 1:
-            _pinned(cores, mp.Value("i", 0))
-            out = [_one_episode(j) for j in jobs]
+            import cv2
+
+            from yodo.bench.camera import _one_core
+
+            cv2.setNumThreads(1)
+            with _one_core():
+                out = [_one_episode(j) for j in jobs]
         else:
             ctx = mp.get_context("spawn")  # SAPIEN and torch do not survive a fork
             with ctx.Pool(workers, initializer=_pinned,

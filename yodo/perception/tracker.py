@@ -145,8 +145,10 @@ class TrackerConfig:
     # Held, each fit moves the filtered pose in the hand by this share of the way to it.
     hand_gain: float = 0.3
     # Not held, a fit that moves the object further than this from the prediction is taken
-    # only when the prediction no longer explains the image (its quality below lost_confidence).
+    # only when the image clearly prefers it (slide_min_gain per point) and shows at least
+    # rest_left_share of the model, where it was predicted, in space seen empty.
     rest_jump_m: float = 0.01
+    rest_left_share: float = 0.1
     seed: int = 0
 
 
@@ -179,7 +181,8 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
         require(isinstance(v, int) and v >= 0, k(name), f"must be an integer >= 0, got {v!r}")
     require(len(cfg.redetect_angles_deg) > 0, k("redetect_angles_deg"), "needs at least one angle")
     for name in ("corner_quality", "keyframe_min_confidence", "lost_confidence", "trusted_quality",
-                 "redetect_min_score", "gone_fraction", "still_agree", "still_min_share"):
+                 "redetect_min_score", "gone_fraction", "still_agree", "still_min_share",
+                 "rest_left_share"):
         v = getattr(cfg, name)
         require(0 < v < 1, k(name), f"must be in (0, 1), got {v!r}")
 
@@ -483,13 +486,15 @@ class Tracker:
         if held and jump > cfg.hand_slack_m:
             return self._poor_frame(frame, f"fit {1e3 * jump:.0f} mm from the hand's prediction",
                                     world_T_pred, held, depth, cam_T_world, inliers=inliers)
-        if not held and jump > cfg.rest_jump_m and \
-                evidence(cam_T_pred).quality >= cfg.lost_confidence:
-            # Not held, the object moves only when something pushes it away from where it was,
-            # and the image then shows that place empty. Where the prediction still explains
-            # the image, a fit far off slid along a direction the surface leaves free (a cell
-            # let go on its platform, seen side-on, slid 20 mm down its axis).
-            cam_T_obj, found = cam_T_pred, evidence(cam_T_pred)
+        if not held and jump > cfg.rest_jump_m:
+            stay = evidence(cam_T_pred)
+            if stay.in_free_space < cfg.rest_left_share * stay.model or \
+                    not self._beats(evidence, cam_T_obj, cam_T_pred):
+                # Not held, the object moves only when something pushes it, and the image then
+                # shows the place it left empty. Where it does not, a fit far off slid along a
+                # direction the surface leaves free (a cell let go on its platform, seen
+                # side-on, slid 20 to 40 mm down its axis into the platform's shadow).
+                cam_T_obj, found = cam_T_pred, stay
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
             if roi is None:
