@@ -137,13 +137,14 @@ class TrackerConfig:
     # background's relative tolerance) of then.
     still_tol_m: float = 0.001
     still_agree: float = 0.9
-    still_min_share: float = 0.3
+    still_min_share: float = 0.05
     still_median_m: float = 0.0002  # and their median change stays within this
     # Held, a fit that places the object's box further than this from the hand's prediction
     # is refused (the compliance device gives 5 mm; a grasp may slip a little more).
     hand_slack_m: float = 0.008
     # Held, each fit moves the filtered pose in the hand by this share of the way to it.
     hand_gain: float = 0.3
+    hand_along_slide: bool = True  # held: the hand's prediction along a fit's free direction
     # Not held, a fit that moves the object further than this from the prediction is taken
     # only when the image clearly prefers it (slide_min_gain per point) and shows at least
     # rest_left_share of the model, where it was predicted, in space seen empty.
@@ -462,7 +463,14 @@ class Tracker:
             max(fits, key=lambda f: evidence(f[3].cam_T_obj).score)
         # A slide the surface leaves free shows as the model overhanging free space, or the box
         # missing object points it cut off.
-        if fit.weakness < cfg.slide_weakness and \
+        if held and fit.weakness < cfg.slide_weakness and cfg.hand_along_slide:
+            # Held, along a direction the surface leaves free (a cell side-on, its ends hidden
+            # by the fingers), the hand knows better than the image: keep its prediction there.
+            D = invert(cam_T_pred) @ fit.cam_T_obj
+            D[:3, 3] -= float(D[:3, 3] @ fit.slide) * fit.slide
+            fit = fit._replace(cam_T_obj=cam_T_pred @ D) if hasattr(fit, "_replace") else \
+                Fit(cam_T_pred @ D, fit.fitness, fit.inliers, fit.weakness, fit.slide)
+        elif fit.weakness < cfg.slide_weakness and \
                 evidence(fit.cam_T_obj).quality < cfg.trusted_quality:
             if evidence.reach_m < cfg.slide_range_m:
                 wide = self._evidence(depth, K, mask, cam_T_pred, cfg.slide_range_m)
