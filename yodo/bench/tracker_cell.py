@@ -246,6 +246,7 @@ def run(args: list[str]) -> dict:
     rows = [o[0] for o in out]
     err = np.concatenate([o[1] for o in out])
     phase = np.concatenate([o[2] for o in out])
+    task = np.concatenate([[ep["task"]] * len(o[1]) for ep, o in zip(plan, out)])
     dt = np.concatenate([o[3] for o in out])
     result = dict(suite="cell", episodes=len(rows),
                   lost_episodes=int(sum(r["lost"] for r in rows)),
@@ -258,6 +259,11 @@ def run(args: list[str]) -> dict:
     for p in PHASES:
         result.update(_stats(err[phase == p], p))
     result.update(_stats(err, "all"))
+    result["per_task"] = {
+        t: {k: v for p in ("transport", "last_inch")
+            for k, v in _stats(err[(task == t) & (phase == p)], p).items()
+            if k.endswith(("_mean", "_max"))}
+        for t in TASKS if (task == t).any()}
     result.update(
         hz=round(float(1.0 / dt[:, 0].mean()), 1),
         ms_per_frame=round(1e3 * float(dt[:, 0].mean()), 3),

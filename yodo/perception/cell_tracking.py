@@ -27,9 +27,11 @@ class CellTrackingConfig:
     robot_filter: bool = True
     hand_prior: bool = True
     # A pixel is the robot's unless its surface is this far in front of the posed links ...
-    robot_front_tol_m: float = 0.004
+    robot_front_tol_m: float = 0.001
     # ... or when its point is within this of a link (the compliance device shifts the hand).
-    robot_margin_m: float = 0.003
+    # Every millimetre more cuts the object's own points beside the pads, on the pads' side:
+    # the gears' last inch, 14 episodes, 0.28 mm lateral at 1 mm, 0.33 at 1.5 mm (front 2 mm).
+    robot_margin_m: float = 0.001
     # The robot mask covers the object's box at its predicted pose padded by this (as far as a
     # step looks: the slide search's reach).
     look_margin_m: float = 0.03

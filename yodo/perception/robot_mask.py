@@ -6,7 +6,8 @@ measured opening) are ray-cast from the calibrated camera. A pixel is the robot'
 measured surface is not clearly in front of the posed robot, or where its point lies within a
 margin of a link: the passive compliance device deflects the real hand a few millimetres from
 where the kinematics put it, which shifts its silhouette. An object held in front of the fingers
-stays out of the mask; its points within the margin of a pad are lost to it, a sliver.
+stays out of the mask; its points within the margin of a pad are lost to it, a sliver (a wider
+margin cut enough of a gear's rim beside the pads to bias its fit towards the other side).
 
 `yodo.perception.segmentation.RobotFilter` does the same by distance alone, for whole clouds.
 """
@@ -25,7 +26,7 @@ NTHREADS = 1
 class RobotMasker:
     """mask(frame, arm_q, opening_m, roi) -> (H, W) bool of the robot's pixels."""
 
-    def __init__(self, spec=None, *, front_tol_m: float = 0.004, margin_m: float = 0.003):
+    def __init__(self, spec=None, *, front_tol_m: float = 0.001, margin_m: float = 0.001):
         from yodo.robot.cell_urdf import GripperSpec, cell_robot_urdf
         from yodo.robot.kinematics import RobotModel
 
