@@ -38,3 +38,19 @@ def parse(args: list[str], defaults: dict, minimum: dict | None = None,
         else:
             raise ConfigError(key, f"unknown option; known: {', '.join([*defaults, *passthrough])}")
     return opts, rest
+
+
+def bench_assets(given: str, tmp: str):
+    """The folder holding gear/ and battery/ asset builds: ``given``, or both built into ``tmp``
+    with the default splits (about 10 s)."""
+    from pathlib import Path
+
+    if given:
+        return Path(given)
+    from yodo.assets.build import build
+    from yodo.hydra_app import compose
+    from yodo.stages import STAGES
+
+    for category in ("gear", "battery"):
+        build(compose(STAGES["assets"], [f"category={category}", f"out_dir={Path(tmp) / category}"]))
+    return Path(tmp)

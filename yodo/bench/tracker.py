@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from yodo.bench.options import parse
+from yodo.bench.options import bench_assets, parse
 from yodo.errors import ConfigError
 from yodo.sim.camera import CameraConfig, look_at, make_camera
 
@@ -329,17 +329,7 @@ def run(args: list[str]) -> dict:
     args = [a for a in args if not a.startswith("suite=")]
     opts, tracker_cfg = _parse(list(args))
     with tempfile.TemporaryDirectory() as tmp:
-        if opts.assets:
-            assets = Path(opts.assets)
-        else:
-            from yodo.assets.build import build
-            from yodo.hydra_app import compose
-            from yodo.stages import STAGES
-
-            assets = Path(tmp)
-            for category in ("gear", "battery"):
-                build(compose(STAGES["assets"], [f"category={category}",
-                                                 f"out_dir={assets / category}"]))
+        assets = bench_assets(opts.assets, tmp)
         specs = load_specs(assets)
     if not specs:
         raise ConfigError("assets", f"no test instances under {assets}")

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from yodo.bench.options import parse
+from yodo.bench.options import bench_assets, parse
 from yodo.errors import ConfigError
 
 TASKS = ("gear_insertion", "battery_standing", "battery_assembly")
@@ -215,17 +215,7 @@ def run(args: list[str]) -> dict:
     if opts.suite != "cell":
         raise ConfigError("suite", f"this is the cell suite; got {opts.suite!r}")
     with tempfile.TemporaryDirectory() as tmp:
-        if opts.assets:
-            assets = Path(opts.assets)
-        else:
-            from yodo.assets.build import build
-            from yodo.hydra_app import compose
-            from yodo.stages import STAGES
-
-            assets = Path(tmp)
-            for category in ("gear", "battery"):
-                build(compose(STAGES["assets"], [f"category={category}",
-                                                 f"out_dir={assets / category}"]))
+        assets = bench_assets(opts.assets, tmp)
         plan = episode_plan(assets, opts.episodes, opts.seed)
         jobs = [(ep, str(assets), opts, cfg) for ep in plan]
         cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]

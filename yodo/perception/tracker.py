@@ -136,7 +136,7 @@ class TrackerConfig:
     # now (at least still_min_share of those with depth) reads within still_tol_m (+ the
     # background's relative tolerance) of then.
     still_tol_m: float = 0.001
-    still_agree: float = 0.9
+    still_agree: float = 0.97
     still_min_share: float = 0.05
     still_median_m: float = 0.0002  # and their median change stays within this
     # Held, a fit that places the object's box further than this from the hand's prediction
@@ -145,9 +145,12 @@ class TrackerConfig:
     # Held, each fit moves the filtered pose in the hand by this share of the way to it.
     hand_gain: float = 0.3
     hand_along_slide: bool = True  # held: the hand's prediction along a fit's free direction
-    # Not held, a fit that moves the object further than this from the prediction is taken
-    # only when the image clearly prefers it (slide_min_gain per point) and shows at least
-    # rest_left_share of the model, where it was predicted, in space seen empty.
+    # For released_frames after the hand let go, a fit that moves the object further than
+    # rest_jump_m from the prediction is taken only when the image clearly prefers it
+    # (slide_min_gain per point) and shows at least rest_left_share of the model, where it was
+    # predicted, in space seen empty. (Not after that: a hand that shoves an object lying on
+    # the table moves it 2 cm a frame, and the place it left is then often still half covered.)
+    released_frames: int = 30
     rest_jump_m: float = 0.01
     rest_left_share: float = 0.1
     seed: int = 0
@@ -170,7 +173,8 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
     for name in ("max_points", "icp_iterations", "max_corners", "lk_window_px", "lk_levels",
                  "trusted_corners", "redetect_radius_px",
                  "ransac_iterations", "min_feature_inliers", "keyframe_capacity",
-                 "model_keyframes", "min_points", "lost_patience", "corner_min_distance_px"):
+                 "model_keyframes", "min_points", "lost_patience", "corner_min_distance_px",
+                 "released_frames"):
         v = getattr(cfg, name)
         require(isinstance(v, int) and v > 0, k(name), f"must be a positive integer, got {v!r}")
     require(0 < cfg.hand_gain <= 1, k("hand_gain"), f"must be in (0, 1], got {cfg.hand_gain!r}")
@@ -372,6 +376,7 @@ class Tracker:
         self._velocity = np.eye(4)
         self._hand = None
         self._hand_T_obj = None  # held: the filtered pose of the object in the hand
+        self._since_held = 10 ** 9  # frames since the hand last held the object
         self._index = 0
         self._poor = 0
         self._lost, self._reason = False, ""
@@ -414,8 +419,11 @@ class Tracker:
         K = frame.intrinsics
         held = world_T_hand is not None
         self._mask = mask
-        if not held:
+        if held:
+            self._since_held = 0
+        else:
             self._hand_T_obj = None
+            self._since_held += 1
         world_T_pred = self.predict(world_T_hand)
         if held:
             world_T_hand = np.asarray(world_T_hand, np.float64).copy()
@@ -494,14 +502,14 @@ class Tracker:
         if held and jump > cfg.hand_slack_m:
             return self._poor_frame(frame, f"fit {1e3 * jump:.0f} mm from the hand's prediction",
                                     world_T_pred, held, depth, cam_T_world, inliers=inliers)
-        if not held and jump > cfg.rest_jump_m:
+        if not held and self._since_held <= cfg.released_frames and jump > cfg.rest_jump_m:
             stay = evidence(cam_T_pred)
             if stay.in_free_space < cfg.rest_left_share * stay.model or \
                     not self._beats(evidence, cam_T_obj, cam_T_pred):
-                # Not held, the object moves only when something pushes it, and the image then
-                # shows the place it left empty. Where it does not, a fit far off slid along a
-                # direction the surface leaves free (a cell let go on its platform, seen
-                # side-on, slid 20 to 40 mm down its axis into the platform's shadow).
+                # Just let go of, the object rests where the hand left it unless the image
+                # shows that place empty (it fell over). A fit far off slid along a direction
+                # the surface leaves free: a cell let go on its platform, seen side-on, slid 20
+                # to 40 mm down its axis into the platform's shadow as the hand drew back.
                 cam_T_obj, found = cam_T_pred, stay
         if cam_T_obj is not fit.cam_T_obj:
             roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
