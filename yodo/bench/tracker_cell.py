@@ -194,6 +194,21 @@ def _one_episode(job):
     return row, err, phase, dt
 
 
+def _progress(results, total: int) -> list:
+    """The episodes' results in order, a line on stderr as each arrives (a run is minutes)."""
+    import sys
+
+    out, t0 = [], time.perf_counter()
+    for k, res in enumerate(results, start=1):
+        row = res[0]
+        print(f"yodo bench tracker suite=cell: {k}/{total} {row['episode']}: "
+              f"{'LOST at ' + str(row['lost_at']) if row['lost'] else 'kept'}, last inch "
+              f"{row.get('last_inch_trans_err_mm_mean', float('nan')):.2f} mm mean "
+              f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+        out.append(res)
+    return out
+
+
 def _pinned(cores: list[int], counter) -> None:
     """Pool initializer: each worker on a core of its own. One core is also what makes a
     track the same on every run: some of Open3D's threads ignore OMP_NUM_THREADS, and their
@@ -227,12 +242,12 @@ def run(args: list[str]) -> dict:
 
             cv2.setNumThreads(1)
             with _one_core():
-                out = [_one_episode(j) for j in jobs]
+                out = _progress(map(_one_episode, jobs), len(jobs))
         else:
             ctx = mp.get_context("spawn")  # SAPIEN and torch do not survive a fork
             with ctx.Pool(workers, initializer=_pinned,
                           initargs=(cores, ctx.Value("i", 0))) as pool:
-                out = pool.map(_one_episode, jobs, chunksize=1)
+                out = _progress(pool.imap(_one_episode, jobs, chunksize=1), len(jobs))
     rows = [o[0] for o in out]
     err = np.concatenate([o[1] for o in out])
     phase = np.concatenate([o[2] for o in out])
