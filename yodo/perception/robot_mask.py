@@ -18,7 +18,7 @@ import numpy as np
 import open3d as o3d
 
 from yodo.observation import Frame
-from yodo.perception.cloud import backproject, invert, transform
+from yodo.perception.cloud import backproject, invert, project, transform
 
 NTHREADS = 1
 
@@ -52,24 +52,42 @@ class RobotMasker:
         if u1 < u0 or v1 < v0:
             return out
         cam_T_world = invert(np.asarray(frame.world_T_camera, np.float64))
-        scene = o3d.t.geometry.RaycastingScene(nthreads=NTHREADS)
-        boxes = []
+        # Only the links whose image reaches into the region, and rays only where they may
+        # hit: the region is the object's neighbourhood, most of the arm is far from it.
+        grid = np.zeros((v1 - v0 + 1, u1 - u0 + 1), bool)
+        scene, boxes = o3d.t.geometry.RaycastingScene(nthreads=NTHREADS), []
+        pad = 2  # pixels, for the margin and rounding
         for (V, F), T in zip(self._meshes, self.model.mesh_poses(self.full_q(arm_q, opening_m))):
             Vc = transform(cam_T_world @ T, V)
+            if Vc[:, 2].min() > 0.05:
+                uv = project(Vc, K)
+                a0, b0 = np.floor(uv.min(0)).astype(int) - pad
+                a1, b1 = np.ceil(uv.max(0)).astype(int) + pad
+                if a1 < u0 or b1 < v0 or a0 > u1 or b0 > v1:
+                    continue
+                grid[max(b0, v0) - v0:min(b1, v1) - v0 + 1,
+                     max(a0, u0) - u0:min(a1, u1) - u0 + 1] = True
+            else:  # reaching behind the camera: every pixel may see it
+                grid[:] = True
             scene.add_triangles(o3d.core.Tensor(Vc.astype(np.float32)), o3d.core.Tensor(F))
             boxes.append((Vc.min(0) - self.margin_m, Vc.max(0) + self.margin_m))
-        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+        robot = np.zeros_like(grid)
+        if not boxes:
+            return out
+        vv, uu = np.nonzero(grid)
+        vv, uu = vv + v0, uu + u0
         rays = np.zeros((uu.size, 6), np.float32)
-        rays[:, 3] = (uu.reshape(-1) - K.cx) / K.fx
-        rays[:, 4] = (vv.reshape(-1) - K.cy) / K.fy
+        rays[:, 3] = (uu - K.cx) / K.fx
+        rays[:, 4] = (vv - K.cy) / K.fy
         rays[:, 5] = 1.0
-        hit = scene.cast_rays(o3d.core.Tensor(rays), nthreads=NTHREADS)["t_hit"].numpy()
-        model_z = hit.reshape(vv.shape)  # along a ray with unit z: the model's z-depth
-        depth = np.asarray(frame.depth, np.float32)[v0:v1 + 1, u0:u1 + 1]
+        model_z = scene.cast_rays(o3d.core.Tensor(rays), nthreads=NTHREADS)["t_hit"].numpy()
+        # (Along a ray with unit z, the hit distance is the model's z-depth.)
+        depth = np.asarray(frame.depth, np.float32)[vv, uu]
         has = depth > 0
-        robot = np.isfinite(model_z) & (~has | (depth >= model_z - self.front_tol_m))
+        robot[grid] = np.isfinite(model_z) & (~has | (depth >= model_z - self.front_tol_m))
         # Near a link, in 3D: the hand where the device has deflected it off its model.
-        pix = (vv * W + uu).reshape(-1)[(has & ~robot).reshape(-1)]
+        free = has & ~robot[grid]
+        pix = vv[free] * W + uu[free]
         if pix.size:
             pts, pix = backproject(frame.depth, K, pix)
             near = np.zeros(len(pts), bool)
@@ -79,7 +97,7 @@ class RobotMasker:
                 d = scene.compute_distance(o3d.core.Tensor(pts[near].astype(np.float32)),
                                            nthreads=NTHREADS).numpy()
                 close = pix[near][d < self.margin_m]
-                robot.reshape(-1)[(close // W - v0) * (u1 - u0 + 1) + close % W - u0] = True
+                robot[close // W - v0, close % W - u0] = True
         out[v0:v1 + 1, u0:u1 + 1] = robot
         return out
 
