@@ -3,7 +3,11 @@
 The tracker never sees the object's model. It starts from a mask and an initial pose (in the
 method, NUNOCS's; in tests and the bench, ground truth) and then, every frame:
 
-1. predicts the pose by constant velocity;
+0. an object not held whose pixels of the last confident fit still read the same depth (but
+   where something has come in front of them) keeps its pose: fitting again would only add the
+   fit's jitter, which the keyframes then take in;
+1. predicts the pose: by the hand's motion from the kinematics while a hand holds the object
+   (`world_T_hand`, `cell_tracking.CellTracker` gives it), else by constant velocity;
 2. tracks gray-image corners of the previous frame's object pixels into this frame (pyramidal
    Lucas-Kanade, seeded with the predicted motion so an abrupt push stays inside the search
    window), lifts both ends to 3D with depth and fits the motion by RANSAC + Kabsch.
@@ -32,17 +36,25 @@ method, NUNOCS's; in tests and the bench, ground truth) and then, every frame:
 7. adds a keyframe when the view is >= 10 deg from every keyframe (pool of 15, `keyframes.py`),
    whose pose-graph optimisation corrects the current pose.
 
-It reports a confidence (the evidence's quality x the visible-points ratio) and flags the track
-lost, without raising, when the object leaves the view, no points are found, or the confidence
-stays low (the object hidden or the fit unsupported) for lost_patience frames.
-Lost is sticky: `start()` again to re-initialise. Frame.segmentation is never read.
+Held, fits are chosen among those near the hand's prediction, the object's pose in the hand is
+filtered, the hand's prediction stands along a direction the fit leaves free, and a frame the
+image cannot fit keeps the hand's prediction (after lost_patience of them, re-seeding the local
+model there): a held object is never lost. Just let go of, it rests where the hand left it
+unless the image shows that place empty.
+
+It reports a confidence (the evidence's quality x the visible-points ratio) and a reason for a
+poor frame. Not held, a poor frame keeps the last pose (a hidden object lies where it was); the
+track is lost, without raising, when the object leaves the view, or after lost_patience poor
+frames when the image shows its place empty. Lost is sticky: `start()` again to re-initialise.
+Frame.segmentation is never read. `docs/tracking_in_the_cell.md` has the measurements behind
+these choices.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import cv2
@@ -476,8 +488,7 @@ class Tracker:
             # by the fingers), the hand knows better than the image: keep its prediction there.
             D = invert(cam_T_pred) @ fit.cam_T_obj
             D[:3, 3] -= float(D[:3, 3] @ fit.slide) * fit.slide
-            fit = fit._replace(cam_T_obj=cam_T_pred @ D) if hasattr(fit, "_replace") else \
-                Fit(cam_T_pred @ D, fit.fitness, fit.inliers, fit.weakness, fit.slide)
+            fit = replace(fit, cam_T_obj=cam_T_pred @ D)
         elif fit.weakness < cfg.slide_weakness and \
                 evidence(fit.cam_T_obj).quality < cfg.trusted_quality:
             if evidence.reach_m < cfg.slide_range_m:
