@@ -236,11 +236,8 @@ def run(args: list[str]) -> dict:
         cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
         workers = min(opts.workers, len(jobs), len(cores))
         if workers == 1:
-            import cv2
-
             from yodo.bench.camera import _one_core
 
-            cv2.setNumThreads(1)
             with _one_core():
                 out = _progress(map(_one_episode, jobs), len(jobs))
         else:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import io
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +33,7 @@ class CellRecording:
     meta: dict  # task, instance, seed, obstacle, tolerance_mm, oracle outcome, rate_hz
     intrinsics: Intrinsics
     world_T_camera: np.ndarray
-    background: np.ndarray  # (H, W) float32: the cell without the object, the robot at home
+    background: np.ndarray  # (H, W) float32: the static cell, no object, no robot
     gray: np.ndarray  # (N, H, W) uint8
     depth: np.ndarray  # (N, H, W) float32, 0 = missing
     t: np.ndarray  # (N,) simulated seconds
@@ -46,7 +46,6 @@ class CellRecording:
     mask0: np.ndarray  # (H, W) bool: the object's pixels in frame 0
     visible_px: np.ndarray  # (N,) int: how many pixels show the object
     bounds: np.ndarray  # (2, 3) object-frame box
-    extra: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.t)

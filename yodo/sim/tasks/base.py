@@ -306,12 +306,7 @@ class YodoTaskEnv(BaseEnv):
         built on the first call of an episode and mirrors the robot's links (through its
         kinematics at the measured joints), the object and the receptacle every frame.
         """
-        if self._camera is None:
-            self._camera = self._build_camera()
-        camera, robot = self._camera
-        for k, T in enumerate(robot.mesh_poses(self.agent.full_qpos())):
-            camera.set_pose(f"robot/{k}", T)
-        camera.set_pose("object", self.object_pose)
+        camera = self._posed_camera()
         t = self.elapsed_s
         fingers = self.agent.finger_qpos()
         return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
@@ -321,19 +316,27 @@ class YodoTaskEnv(BaseEnv):
         it from captures with the arm in different places (per pixel, the farthest reading);
         the robot's own pixels are the kinematics' to remove (yodo.perception.robot_mask). With
         the arm at home in it, the table the arm hid there reads as foreground once it moves."""
+        camera = self._posed_camera(away=True)
+        depth = camera.render(self.elapsed_s).depth
+        self._posed_camera()
+        return depth
+
+    def _posed_camera(self, *, away: bool = False):
+        """The episode's camera (built on first use) with the robot's links (through its
+        kinematics at the measured joints) and the object where they are now, or, away, out of
+        every view (under the table)."""
         if self._camera is None:
             self._camera = self._build_camera()
         camera, robot = self._camera
-        away = np.eye(4)
-        away[:3, 3] = (0.0, 0.0, -10.0)  # under the table, out of every view
-        names = ["object"] + [f"robot/{k}" for k in range(len(robot.links))]
-        for name in names:
-            camera.set_pose(name, away)
-        depth = camera.render(self.elapsed_s).depth
-        camera.set_pose("object", self.object_pose)
-        for k, T in enumerate(robot.mesh_poses(self.agent.full_qpos())):
+        poses = robot.mesh_poses(self.agent.full_qpos())
+        if away:
+            gone = np.eye(4)
+            gone[:3, 3] = (0.0, 0.0, -10.0)
+            poses = [gone] * len(poses)
+        for k, T in enumerate(poses):
             camera.set_pose(f"robot/{k}", T)
-        return depth
+        camera.set_pose("object", gone if away else self.object_pose)
+        return camera
 
     def _build_camera(self):
         from yodo.robot.kinematics import RobotModel
