@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 from yodo.errors import ArtifactError
 
@@ -45,3 +49,33 @@ def read_json(path: str | Path, *, produced_by: str) -> dict:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ArtifactError(f"corrupt artifact {path}: {e} (rerun rule '{produced_by}')") from e
+
+
+DEPTH_STEP_M = 5e-5  # depth on disk: uint16 in 0.05 mm steps, up to 3.2 m
+
+
+def encode_depth(depth) -> np.ndarray:
+    return np.clip(np.rint(np.asarray(depth) / DEPTH_STEP_M), 0, 65535).astype(np.uint16)
+
+
+def decode_depth(code: np.ndarray) -> np.ndarray:
+    return (code.astype(np.float32) * np.float32(DEPTH_STEP_M)).astype(np.float32)
+
+
+def write_npz(path: str | Path, **arrays) -> Path:
+    """Compressed .npz, written atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def read_npz(path: str | Path, *, what: str, produced_by: str) -> dict:
+    """All arrays of an .npz artifact; missing or corrupt -> one ArtifactError naming the rule."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"missing {what} {path} (produced by rule '{produced_by}')")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise ArtifactError(f"corrupt {what} {path}: {e} (rerun rule '{produced_by}')") from None

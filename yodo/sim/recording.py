@@ -13,7 +13,6 @@ in 0.05 mm steps (uint16, up to 3.2 m; the camera reads 0.3-1.5 m), written atom
 
 from __future__ import annotations
 
-import io
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,10 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from yodo.errors import ArtifactError
-from yodo.io import atomic_write_bytes
+from yodo.io import decode_depth as _depth_decode, encode_depth as _depth_code, write_npz
 from yodo.observation import Frame, Intrinsics, Observation
 
-DEPTH_STEP_M = 5e-5
 PHASES = ("approach", "grasp", "transport", "last_inch")
 
 
@@ -70,9 +68,7 @@ class CellRecording:
             opening_m=self.opening_m, opening_cmd_m=self.opening_cmd_m,
             object_pose=self.object_pose, phase=self.phase.astype(str), mask0=self.mask0,
             visible_px=self.visible_px, bounds=self.bounds)
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
-        return atomic_write_bytes(path, buf.getvalue())
+        return write_npz(path, **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> "CellRecording":
@@ -97,12 +93,56 @@ class CellRecording:
             raise ArtifactError(f"corrupt cell recording {path}: {e}") from None
 
 
-def _depth_code(depth: np.ndarray) -> np.ndarray:
-    return np.clip(np.rint(np.asarray(depth) / DEPTH_STEP_M), 0, 65535).astype(np.uint16)
+class CameraSampler:
+    """A control listener that samples the cell camera at its rate on simulated time, from the
+    first control step on; with it, ``rows`` gets one ``Sample`` per frame (``extra()``'s value
+    beside it: what the recorder wants to know of that moment, e.g. the oracle's phase)."""
+
+    def __init__(self, env, extra=lambda: None):
+        self.env, self.extra = env, extra
+        self.period = 1.0 / env.task.camera.rate_hz
+        self.rows: list[Sample] = []
+
+    def __call__(self) -> None:
+        env = self.env
+        now = env.elapsed_s
+        if self.rows and now - self.rows[-1].t < self.period - 1e-6 * self.period:
+            return
+        obs = env.observe()
+        camera, _ = env._camera
+        seen = obs.frame.segmentation == camera.actor_ids()["object"]
+        self.rows.append(Sample(now, obs.frame, obs.arm_qpos, obs.gripper_opening_m,
+                                env.agent.gripper.opening_target, env.object_pose, seen,
+                                self.extra()))
+
+    def __enter__(self) -> "CameraSampler":
+        self()  # frame 0: the scene as it stands before anything moves
+        self.env.control_listeners.append(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.env.control_listeners.remove(self)
+
+    def column(self, name: str) -> np.ndarray:
+        return np.asarray([getattr(r, name) for r in self.rows])
+
+    def images(self) -> tuple[np.ndarray, np.ndarray]:
+        """(gray, depth) stacks, depth as the disk keeps it, so that a fresh recording and a
+        loaded one replay the same."""
+        return (np.stack([r.frame.gray for r in self.rows]),
+                _depth_decode(_depth_code(np.stack([r.frame.depth for r in self.rows]))))
 
 
-def _depth_decode(code: np.ndarray) -> np.ndarray:
-    return (code.astype(np.float32) * np.float32(DEPTH_STEP_M)).astype(np.float32)
+@dataclass
+class Sample:
+    t: float
+    frame: Frame
+    arm_q: np.ndarray
+    opening_m: float
+    opening_cmd_m: float
+    object_pose: np.ndarray
+    object_mask: np.ndarray
+    extra: object
 
 
 def record_oracle_episode(env, *, seed: int, options: dict, oracle_cfg=None) -> CellRecording:
@@ -114,47 +154,26 @@ def record_oracle_episode(env, *, seed: int, options: dict, oracle_cfg=None) -> 
     env.reset(seed=seed, options=options)
     oracle = Oracle(env, oracle_cfg or OracleConfig(seed=seed))
     background = env.background_depth()
-    rate = env.task.camera.rate_hz
-    period = 1.0 / rate
-    rows: list[tuple] = []
     spec = env.agent.spec
-    first: dict = {}
-
-    def sample() -> None:
-        now = env.elapsed_s
-        if rows and now - rows[-1][0] < period - 1e-6 * period:
-            return
-        obs = env.observe()
-        f = obs.frame
-        camera, _ = env._camera
-        seen = f.segmentation == camera.actor_ids()["object"]
-        if not rows:
-            first["mask"] = seen
-            first["K"], first["T"] = f.intrinsics, f.world_T_camera
-        rows.append((now, f.gray, f.depth, obs.arm_qpos, obs.gripper_opening_m,
-                     env.agent.gripper.opening_target, env.object_pose, oracle.phase,
-                     int(seen.sum())))
-
-    sample()  # frame 0: the object at rest, the robot at home
-    env.control_listeners.append(sample)
-    try:
+    with CameraSampler(env, extra=lambda: oracle.phase) as sampler:
         result = oracle.run()
-    finally:
-        env.control_listeners.remove(sample)
-    cols = list(zip(*rows))
+    rows = sampler.rows
     inst = env.episode.instance
     meta = dict(task=env.task_name, instance=inst["name"], seed=int(seed),
                 obstacle=bool(env.task.obstacle), tolerance_mm=options.get("clearance_mm"),
-                receptacle=env.episode.receptacle["name"], rate_hz=float(rate),
+                receptacle=env.episode.receptacle["name"], rate_hz=float(env.task.camera.rate_hz),
                 half_stroke_m=float(spec.half_stroke_m),
                 oracle_success=bool(result["success"]),
                 oracle_failure=result["failure_reason"])
+    gray, depth = sampler.images()
     return CellRecording(
-        meta=meta, intrinsics=first["K"], world_T_camera=np.asarray(first["T"], np.float64),
-        # Depth as the disk keeps it, so a fresh recording and a loaded one replay the same.
-        background=_depth_decode(_depth_code(background)), gray=np.stack(cols[1]),
-        depth=_depth_decode(_depth_code(np.stack(cols[2]))), t=np.asarray(cols[0], np.float64),
-        arm_q=np.stack(cols[3]), opening_m=np.asarray(cols[4], np.float64),
-        opening_cmd_m=np.asarray(cols[5], np.float64), object_pose=np.stack(cols[6]),
-        phase=np.asarray(cols[7]), mask0=first["mask"], visible_px=np.asarray(cols[8]),
+        meta=meta, intrinsics=rows[0].frame.intrinsics,
+        world_T_camera=np.asarray(rows[0].frame.world_T_camera, np.float64),
+        background=_depth_decode(_depth_code(background)), gray=gray, depth=depth,
+        t=sampler.column("t").astype(np.float64), arm_q=sampler.column("arm_q"),
+        opening_m=sampler.column("opening_m").astype(np.float64),
+        opening_cmd_m=sampler.column("opening_cmd_m").astype(np.float64),
+        object_pose=sampler.column("object_pose"), phase=sampler.column("extra"),
+        mask0=rows[0].object_mask,
+        visible_px=np.asarray([int(r.object_mask.sum()) for r in rows]),
         bounds=np.asarray(inst["bounds_m"], np.float64))

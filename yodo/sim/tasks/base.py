@@ -119,6 +119,10 @@ class YodoTaskEnv(BaseEnv):
         # Called after every command() step with no arguments: recorders (yodo.sim.recording)
         # sample the cell at the camera's rate without the runner knowing of them.
         self.control_listeners: list = []
+        # Bodies the camera sees besides the cell, the robot and the object (a demonstrator's
+        # hand, yodo.sim.demonstrator): name -> (mesh in its own frame, () -> world_T_mesh).
+        # Cleared at every reset; register them before the episode's first observe().
+        self.extra_visuals: dict = {}
         kwargs.setdefault("obs_mode", "none")
         kwargs.setdefault("reward_mode", "sparse")
         kwargs.setdefault("sim_backend", "physx_cpu")
@@ -189,6 +193,7 @@ class YodoTaskEnv(BaseEnv):
         self._last_command = None
         self._drive_targets = None  # what command() last wrote (step() writes its own)
         self._camera = None  # a new scene: the camera is rebuilt on the next observe()
+        self.extra_visuals = {}
         self.collision: dict | None = None  # the first hard push of the arm on the cell
         self._control_steps = 0  # since reset, as ManiSkill's elapsed_steps (a tensor)
         self._collision_period = max(1, round(COLLISION_CHECK_PERIOD_S * self.task.cell.control_hz))
@@ -329,13 +334,15 @@ class YodoTaskEnv(BaseEnv):
             self._camera = self._build_camera()
         camera, robot = self._camera
         poses = robot.mesh_poses(self.agent.full_qpos())
+        gone = np.eye(4)
+        gone[:3, 3] = (0.0, 0.0, -10.0)
         if away:
-            gone = np.eye(4)
-            gone[:3, 3] = (0.0, 0.0, -10.0)
             poses = [gone] * len(poses)
         for k, T in enumerate(poses):
             camera.set_pose(f"robot/{k}", T)
         camera.set_pose("object", gone if away else self.object_pose)
+        for name, (_, world_T) in self.extra_visuals.items():
+            camera.set_pose(name, gone if away else world_T())
         return camera
 
     def _build_camera(self):
@@ -355,6 +362,8 @@ class YodoTaskEnv(BaseEnv):
                              static=True)
             camera.set_pose("obstacle", sapien_pose_matrix(self._obstacle))
         camera.add_actor("object", self.object_mesh())
+        for name, (mesh, _) in self.extra_visuals.items():
+            camera.add_actor(name, mesh, albedo=0.5)
         robot = RobotModel(cell_robot_urdf(self.agent.spec), geometry="collision")
         for k, link in enumerate(robot.links):
             camera.add_actor(f"robot/{k}", link.mesh, albedo=0.4)
