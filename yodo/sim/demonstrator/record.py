@@ -107,7 +107,8 @@ class _Run:
             self.hand = DemoHand(env._scene, env.object_actor, mesh, self.cfg.hand)
             self.hand.place(self.path.pose(0.0))
             env.extra_visuals["demo_hand"] = (mesh, lambda: self.hand.pose)
-        background = env.background_depth()
+        # A person demonstrates with the robot parked at home: it is part of the background.
+        background = env.background_depth(robot=self.human)
         self.listener = lambda: self.hand_log.append((env.elapsed_s, self.hand_pose()))
         env.control_listeners.append(self.listener)
         try:

@@ -316,27 +316,31 @@ class YodoTaskEnv(BaseEnv):
         fingers = self.agent.finger_qpos()
         return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
 
-    def background_depth(self) -> np.ndarray:
+    def background_depth(self, *, robot: bool = False) -> np.ndarray:
         """The cell camera's depth of the static cell: no object, no robot. A real cell composes
         it from captures with the arm in different places (per pixel, the farthest reading);
         the robot's own pixels are the kinematics' to remove (yodo.perception.robot_mask). With
-        the arm at home in it, the table the arm hid there reads as foreground once it moves."""
-        camera = self._posed_camera(away=True)
+        the arm at home in it, the table the arm hid there reads as foreground once it moves.
+        robot: keep the robot where it stands (a human demonstration, where it never moves)."""
+        camera = self._posed_camera(away=True, robot_away=not robot)
         depth = camera.render(self.elapsed_s).depth
         self._posed_camera()
         return depth
 
-    def _posed_camera(self, *, away: bool = False):
+    def _posed_camera(self, *, away: bool = False, robot_away: bool | None = None):
         """The episode's camera (built on first use) with the robot's links (through its
-        kinematics at the measured joints) and the object where they are now, or, away, out of
-        every view (under the table)."""
+        kinematics at the measured joints), the object and the extra visuals where they are
+        now, or, away, out of every view (under the table); robot_away (default: away) for the
+        robot's links."""
         if self._camera is None:
             self._camera = self._build_camera()
         camera, robot = self._camera
         poses = robot.mesh_poses(self.agent.full_qpos())
         gone = np.eye(4)
         gone[:3, 3] = (0.0, 0.0, -10.0)
-        if away:
+        if robot_away is None:
+            robot_away = away
+        if robot_away:
             poses = [gone] * len(poses)
         for k, T in enumerate(poses):
             camera.set_pose(f"robot/{k}", T)

@@ -1,0 +1,336 @@
+"""`yodo parse-demo`: one demonstration video -> the trajectory that CatBC replays (paper Sec. IV).
+
+Sees the video, its calibration, the CAD models of the demo object (a training object) and of
+the receptacle, and the NUNOCS model; never the demo's ground truth (the import boundary keeps
+``yodo.sim`` out, and a test runs it with the ground-truth file deleted).
+
+1. The first frame (the object alone on the table): background subtraction against the video's
+   background frame, the table plane, DBSCAN; the object's cluster is the one on the table whose
+   size fits the demo object's model (a hand or an arm in view is larger, or higher).
+2. NUNOCS gives the 9D pose; model-based ICP with the demo object's CAD model refines it to the
+   instance's 6D pose (from the guess and its box turned onto itself: ``refine``).
+3. The receptacle's pose from the same frame (``perception.receptacle_pose``). A tray's half
+   turn is not in its depth: the demo decides it, as the demonstrated cell ends with its negative
+   end at the spring, which the tray's model has at -x.
+4. The model-free tracker from frame 0 to the end, through the hand's occlusion (a robot
+   demonstrator: its own pixels masked and its hand as the prior, ``CellTracker``). A lost frame
+   is an error naming it.
+5. Every pose in the receptacle frame; keypose, sub-goals (``trajectory.py``), attention anchors
+   (``attention.py``) in the demo object's NUNOCS coordinates.
+
+Writes ``parsed.npz`` (sub-goals as the category frame's pose in the receptacle frame, the
+keypose, anchors, the demo object's NUNOCS shape, the whole tracked trajectory), ``parsed.json``
+(a summary with timings) and ``parse.png``, each atomically.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import trimesh
+from omegaconf import MISSING
+
+from yodo.demo.attention import anchors
+from yodo.demo.trajectory import ReceptacleDistance, discretise, keypose_index
+from yodo.demo.video import DemoVideo
+from yodo.errors import ArtifactError, YodoError, require
+from yodo.io import atomic_write_json, read_json, write_npz
+from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
+from yodo.perception.cloud import invert, o3d_cloud, transform
+from yodo.perception.segmentation import SegmentationConfig, segment_scene
+
+log = logging.getLogger("yodo.parse_demo")
+reg = o3d.pipelines.registration
+
+
+@dataclass
+class RefineConfig:
+    model_samples: int = 4000
+    icp_distances_m: tuple[float, ...] = (0.01, 0.004, 0.0015)
+    icp_iterations: int = 40
+
+
+@dataclass
+class ParseDemoConfig:
+    video: str = MISSING  # results/demos/<task>/<strategy>/video.npz
+    nunocs_model: str = MISSING  # results/nunocs/<category>/model.pt
+    assets_dir: str = "results/assets"
+    out_dir: str = MISSING
+    keypose_distance_m: float = 0.05
+    discretisation_mm: float = 2.0
+    discretisation_deg: float = 2.0
+    model_points: int = 2000  # the demo object's NUNOCS shape: points sampled on its CAD model
+    seed: int = 0
+    # The tracker's tolerance (1 mm + 0.1 %), not the datagen default's 3 mm + 0.5 %, which
+    # takes most of a thin gear lying flat at the cell camera's range.
+    segmentation: SegmentationConfig = field(default_factory=lambda: SegmentationConfig(
+        background_tol_m=0.001, background_tol_rel=0.001))
+    refine: RefineConfig = field(default_factory=RefineConfig)
+    tracking: CellTrackingConfig = field(default_factory=CellTrackingConfig)
+
+
+def validate(cfg: ParseDemoConfig) -> None:
+    from yodo.perception.cell_tracking import validate as validate_tracking
+    from yodo.perception.segmentation import validate as validate_segmentation
+
+    require(0 < cfg.keypose_distance_m < 1, "keypose_distance_m",
+            f"must be in (0, 1) metres, got {cfg.keypose_distance_m}")
+    require(cfg.discretisation_mm > 0, "discretisation_mm", "must be > 0")
+    require(cfg.discretisation_deg > 0, "discretisation_deg", "must be > 0")
+    require(cfg.model_points >= 100, "model_points", "must be >= 100")
+    require(cfg.refine.model_samples >= 100, "refine.model_samples", "must be >= 100")
+    require(len(cfg.refine.icp_distances_m) > 0 and all(d > 0 for d in cfg.refine.icp_distances_m),
+            "refine.icp_distances_m", "needs at least one positive distance")
+    validate_segmentation(cfg.segmentation)
+    validate_tracking(cfg.tracking)
+
+
+@dataclass
+class SceneModels:
+    """The CAD models the parse may use: the demo object's (training) and the receptacle's."""
+
+    entry: dict
+    mesh: trimesh.Trimesh
+    receptacle: dict
+    receptacle_mesh: trimesh.Trimesh
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.asarray(self.entry["bounds_m"], np.float64)
+
+    def nunocs(self, pts_obj: np.ndarray) -> np.ndarray:
+        lo, hi = self.bounds
+        return (pts_obj - lo) / (hi - lo)
+
+    @property
+    def obj_T_box(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, 3] = self.bounds.mean(0)
+        return T
+
+    @property
+    def symmetric_axis(self) -> bool:
+        return self.entry.get("symmetry", {}).get("type") == "rotation_z"
+
+
+def load_models(assets_dir: str | Path, meta: dict) -> SceneModels:
+    root = Path(assets_dir) / meta["category"]
+    manifest = read_json(root / "manifest.json", produced_by="assets")
+    entries = {e["name"]: e for e in manifest["instances"]}
+    recs = {r["name"]: r for r in manifest["receptacles"]}
+    entry = entries.get(meta["object"])
+    if entry is None or meta["receptacle"] not in recs:
+        raise ArtifactError(f"the demo's object {meta['object']!r} or receptacle "
+                            f"{meta['receptacle']!r} is not in {root / 'manifest.json'}")
+    if entry["split"] != "train":
+        raise YodoError(f"the demo object {meta['object']!r} is a {entry['split']} instance: its "
+                        f"CAD model is not the method's to use (demos use training objects)")
+    rec = recs[meta["receptacle"]]
+    return SceneModels(entry, trimesh.load(root / entry["mesh"], force="mesh"), rec,
+                       trimesh.load(root / rec["mesh"], force="mesh"))
+
+
+def _robot_free(video: DemoVideo, i: int, masker):
+    """Frame i with the robot's own pixels (from its joints) taken out of the depth."""
+    frame = video.frame(i)
+    if masker is None:
+        return frame
+    K = frame.intrinsics
+    robot = masker.mask(frame, video.arm_q[i], float(video.opening_m[i]), (0, 0, K.width, K.height))
+    frame.depth = np.where(robot, 0.0, frame.depth).astype(np.float32)
+    return frame
+
+
+def first_segment(video: DemoVideo, models: SceneModels, cfg: ParseDemoConfig, masker=None):
+    """The demo object's cluster in frame 0."""
+    from yodo.perception.cloud import PerceptionError
+
+    frame = _robot_free(video, 0, masker)
+    scene = segment_scene(frame, background_depth=video.background, cfg=cfg.segmentation)
+    size = float(np.linalg.norm(models.bounds[1] - models.bounds[0]))
+    height = float(np.max(models.bounds[1] - models.bounds[0]))
+    fits = []
+    for seg in scene.segments:
+        above = seg.points_world @ scene.plane[:3] + scene.plane[3]
+        spread = float(np.linalg.norm(np.ptp(seg.points_world, axis=0)))
+        if above.max() <= height + 0.005 and spread <= size + 0.01:
+            fits.append(seg)
+    if not fits:
+        raise PerceptionError(f"the first frame shows no object of the demo object's size on the "
+                              f"table ({len(scene.segments)} clusters, none fits {size * 1e3:.0f} mm)")
+    return frame, max(fits, key=lambda s: s.size), scene.plane
+
+
+def _box_turns() -> list[np.ndarray]:
+    """The 24 rotations that map a box's axes onto its axes (the identity first)."""
+    from scipy.spatial.transform import Rotation
+
+    turns = Rotation.create_group("O").as_matrix()
+    turns = sorted(turns, key=lambda R: -np.trace(R))  # the identity first
+    out = []
+    for R in turns:
+        T = np.eye(4)
+        T[:3, :3] = np.rint(R)
+        out.append(T)
+    return out
+
+
+def refine(points_world: np.ndarray, world_T_guess: np.ndarray, models: SceneModels,
+           cfg: RefineConfig, seed: int) -> tuple[np.ndarray, float, int]:
+    """Model-based ICP of the segmented points onto the CAD model, from NUNOCS's guess and from
+    the guess with its box's axes turned onto one another (24 starts about the box centre):
+    which end of a cell is up is a guess of NUNOCS's, and a weak net can mix the axes. The best
+    fit (inlier fraction to 1 %, then RMS) wins; the guess itself wins ties.
+    Returns (world_T_object, inlier RMS, index of the winning start, 0 = NUNOCS's)."""
+    pts, idx = trimesh.sample.sample_surface(models.mesh, cfg.model_samples, seed=seed)
+    model = o3d_cloud(np.asarray(pts))
+    model.normals = o3d.utility.Vector3dVector(models.mesh.face_normals[idx])
+    src = o3d_cloud(points_world)
+    box = models.obj_T_box
+    best = None
+    for k, turn in enumerate(_box_turns()):
+        T = invert(world_T_guess @ box @ turn @ invert(box))
+        res = None
+        for d in cfg.icp_distances_m:
+            res = reg.registration_icp(
+                src, model, d, T,
+                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=max(d / 2, 5e-4))),
+                reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations))
+            T = np.asarray(res.transformation)
+        score = (round(res.fitness, 2), -round(res.inlier_rmse, 5))
+        if best is None or score > best[0]:
+            best = (score, invert(T), res.inlier_rmse, k)
+    return best[1], float(best[2]), best[3]
+
+
+def _track(video: DemoVideo, frame0, mask, world_T_obj, models: SceneModels,
+           cfg: ParseDemoConfig):
+    """Per-frame world_T_object and confidence; raises naming the first lost frame."""
+    tracker = CellTracker(cfg.tracking, background_depth=video.background)
+    if video.robot:
+        tracker.start(video.observation(0), mask, world_T_obj, bounds=models.bounds)
+    else:  # a person's hand: no kinematics to mask it or to predict from
+        tracker.tracker.start(frame0, mask, world_T_obj, bounds=models.bounds)
+    poses, conf = [world_T_obj], [1.0]
+    t0 = time.perf_counter()
+    for i in range(1, len(video)):
+        if video.robot:
+            held = holds_object(float(video.opening_cmd_m[i]), float(video.opening_m[i]),
+                                min_gap_m=cfg.tracking.hold_min_gap_m)
+            res = tracker.step(video.observation(i), holding=held)
+        else:
+            res = tracker.tracker.step(video.frame(i))
+        if res.lost:
+            raise YodoError(f"the tracker lost the demo object at frame {i} of {len(video)} "
+                            f"(t = {video.t[i]:.1f} s): {res.reason}; no parse written")
+        poses.append(res.pose)
+        conf.append(res.confidence)
+        if i % 50 == 0:
+            log.info("tracked %d / %d frames", i, len(video))
+    ms = (time.perf_counter() - t0) * 1e3 / max(1, len(video) - 1)
+    return np.stack(poses), np.asarray(conf), ms
+
+
+def parse(cfg: ParseDemoConfig) -> dict:
+    from yodo.nunocs.infer import load_model, predict
+    from yodo.perception.receptacle_pose import estimate_receptacle_pose
+
+    validate(cfg)
+    timings = {}
+    t_all = time.perf_counter()
+    video = DemoVideo.load(cfg.video)
+    meta = video.meta
+    models = load_models(cfg.assets_dir, meta)
+    nunocs = load_model(cfg.nunocs_model)
+    if nunocs.category and nunocs.category != meta["category"]:
+        raise YodoError(f"NUNOCS model {cfg.nunocs_model} is for {nunocs.category!r}, the demo "
+                        f"object is a {meta['category']!r}")
+    masker = None
+    if video.robot:
+        from yodo.perception.robot_mask import RobotMasker
+
+        masker = RobotMasker(None, front_tol_m=cfg.tracking.robot_front_tol_m,
+                             margin_m=cfg.tracking.robot_margin_m)
+
+    t = time.perf_counter()
+    frame0, seg, plane = first_segment(video, models, cfg, masker)
+    pose9 = predict(nunocs, seg.points_camera)
+    world_T_box = np.asarray(frame0.world_T_camera) @ pose9.camera_T_nunocs
+    guess = world_T_box @ invert(models.obj_T_box)
+    world_T_obj, rmse, start = refine(seg.points_world, guess, models, cfg.refine, cfg.seed)
+    timings["start_ms"] = (time.perf_counter() - t) * 1e3
+
+    t = time.perf_counter()
+    rec_est = estimate_receptacle_pose(frame0, models.receptacle_mesh, meta["receptacle_kind"],
+                                       plane=plane, segmentation=cfg.segmentation)
+    world_T_rec = rec_est.world_T_receptacle
+    timings["receptacle_ms"] = (time.perf_counter() - t) * 1e3
+
+    world_T_objs, confidence, timings["track_ms_per_frame"] = _track(
+        video, frame0, seg.mask, world_T_obj, models, cfg)
+    if meta["receptacle_kind"] == "battery_tray":
+        world_T_rec = _tray_half_turn(world_T_rec, world_T_objs[-1], models)
+
+    t = time.perf_counter()
+    rec_T_obj = np.einsum("ij,njk->nik", invert(world_T_rec), world_T_objs)
+    pts, _ = trimesh.sample.sample_surface(models.mesh, cfg.model_points, seed=cfg.seed)
+    pts = np.asarray(pts)
+    distance = ReceptacleDistance(models.receptacle_mesh)
+    key = keypose_index(rec_T_obj, pts, distance, cfg.keypose_distance_m)
+    centre = models.bounds.mean(0)
+    sub = discretise(rec_T_obj, key, step_mm=cfg.discretisation_mm,
+                     step_deg=cfg.discretisation_deg, symmetric_axis=models.symmetric_axis,
+                     origin=centre)
+    anchor_idx, anchor_omega = anchors(rec_T_obj[sub], pts, distance)
+    timings["trajectory_ms"] = (time.perf_counter() - t) * 1e3
+    timings["total_s"] = time.perf_counter() - t_all
+
+    out = Path(cfg.out_dir)
+    arrays = dict(
+        subgoal_frames=np.asarray(sub), keypose_frame=np.array(key),
+        # The category frame (the NUNOCS box) of the demo object, in the receptacle frame.
+        subgoals=rec_T_obj[sub] @ models.obj_T_box,
+        subgoals_object=rec_T_obj[sub],
+        anchors_nunocs=models.nunocs(pts[anchor_idx]), anchor_omega_m=anchor_omega,
+        shape_points=pts, shape_nunocs=models.nunocs(pts), extents=np.ptp(models.bounds, axis=0),
+        obj_T_box=models.obj_T_box, trajectory=rec_T_obj, world_T_object=world_T_objs,
+        world_T_receptacle=world_T_rec, confidence=confidence, t=video.t,
+        meta=np.array(repr(meta)))
+    summary = dict(task=meta["task"], strategy=meta["strategy"], object=meta["object"],
+                   frames=len(video), keypose_frame=int(key), n_subgoals=len(sub),
+                   start_icp_rmse_mm=rmse * 1e3, start_turned=start != 0, receptacle_fitness=rec_est.fitness,
+                   nunocs_upside_down_p=pose9.upside_down_p,
+                   poor_frames=int((confidence < 0.5).sum()), timings=timings,
+                   frames_per_s=1e3 / timings["track_ms_per_frame"])
+    from yodo.demo.figure import parse_figure
+
+    png = parse_figure(video, arrays, models)
+    write_npz(out / "parsed.npz", **arrays)
+    atomic_write_json(out / "parsed.json", summary)
+    from yodo.io import atomic_write_bytes
+
+    atomic_write_bytes(out / "parse.png", png)
+    return summary
+
+
+def _tray_half_turn(world_T_rec: np.ndarray, world_T_obj_end: np.ndarray,
+                    models: SceneModels) -> np.ndarray:
+    """Of the tray's two poses a half turn apart, the one that has the demonstrated cell's
+    negative end (its frame's origin; +z runs to the nub) at the spring's end (-x)."""
+    rec_T_obj = invert(world_T_rec) @ world_T_obj_end
+    nub = rec_T_obj[:3, :3] @ [0.0, 0.0, models.bounds[1, 2]] + rec_T_obj[:3, 3]
+    if rec_T_obj[0, 3] > nub[0]:
+        return world_T_rec @ np.diag([-1.0, -1.0, 1.0, 1.0])
+    return world_T_rec
+
+
+def run_stage(cfg: ParseDemoConfig) -> None:
+    s = parse(cfg)
+    print(f"parse-demo: {s['task']} {s['strategy']}: {s['frames']} frames tracked at "
+          f"{s['frames_per_s']:.0f} frames/s, keypose at frame {s['keypose_frame']}, "
+          f"{s['n_subgoals']} sub-goals -> {cfg.out_dir}")

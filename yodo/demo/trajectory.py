@@ -1,0 +1,70 @@
+"""A parsed demonstration's trajectory in the receptacle frame: the keypose and the sub-goals
+(paper Sec. IV and the appendix's discretisation).
+
+- keypose: the first pose whose object, posed there, comes within ``keypose_distance_m`` of the
+  receptacle (the distance from the object's model points to the receptacle's surface);
+- sub-goals: from the keypose on, a pose is kept when it is at least ``step_mm`` or ``step_deg``
+  from the last kept one; the last pose is always kept. Rotations are compared modulo the
+  object's symmetry (about its axis for the categories here), as a spin about it is no motion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import trimesh
+
+from yodo.errors import YodoError
+
+
+def rotation_distance_deg(Ra: np.ndarray, Rb: np.ndarray, symmetric_axis: bool) -> float:
+    """The angle between two orientations; with symmetric_axis, between their z axes only."""
+    if symmetric_axis:
+        c = float(np.clip(Ra[:, 2] @ Rb[:, 2], -1.0, 1.0))
+    else:
+        c = float(np.clip((np.trace(Ra.T @ Rb) - 1.0) / 2.0, -1.0, 1.0))
+    return float(np.degrees(np.arccos(c)))
+
+
+class ReceptacleDistance:
+    """Signed distance to the receptacle's surface (positive outside), in its own frame."""
+
+    def __init__(self, mesh: trimesh.Trimesh):
+        self._scene = o3d.t.geometry.RaycastingScene()
+        self._scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
+                                  o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
+
+    def __call__(self, points_rec: np.ndarray) -> np.ndarray:
+        q = o3d.core.Tensor(np.asarray(points_rec, np.float32))
+        return self._scene.compute_signed_distance(q).numpy().astype(np.float64)
+
+
+def _posed(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
+def keypose_index(rec_T_obj: np.ndarray, model_points: np.ndarray, distance: ReceptacleDistance,
+                  keypose_distance_m: float) -> int:
+    """Index of the first pose whose object comes within keypose_distance_m of the receptacle."""
+    for i, T in enumerate(rec_T_obj):
+        if distance(_posed(T, model_points)).min() <= keypose_distance_m:
+            return i
+    raise YodoError(f"the demonstrated object never comes within {keypose_distance_m * 100:.1f} "
+                    f"cm of the receptacle: no keypose")
+
+
+def discretise(rec_T_obj: np.ndarray, start: int, *, step_mm: float, step_deg: float,
+               symmetric_axis: bool, origin=np.zeros(3)) -> list[int]:
+    """Indices of the sub-goals from start on (see the module docstring). Positions are of the
+    point ``origin`` (object frame), e.g. the box centre, which no symmetry moves."""
+    o = np.asarray(origin, np.float64)
+    kept = [start]
+    for i in range(start + 1, len(rec_T_obj)):
+        a, b = rec_T_obj[kept[-1]], rec_T_obj[i]
+        moved_mm = np.linalg.norm(_posed(a, o[None]) - _posed(b, o[None])) * 1e3
+        turned = rotation_distance_deg(a[:3, :3], b[:3, :3], symmetric_axis)
+        if moved_mm >= step_mm or turned >= step_deg:
+            kept.append(i)
+    if kept[-1] != len(rec_T_obj) - 1:
+        kept.append(len(rec_T_obj) - 1)
+    return kept
