@@ -141,7 +141,7 @@ def _robot_free(video: DemoVideo, i: int, masker):
     if masker is None:
         return frame
     K = frame.intrinsics
-    robot = masker.mask(frame, video.arm_q[i], float(video.opening_m[i]), (0, 0, K.width, K.height))
+    robot = masker.mask(frame, video.arm_q[i], float(video.opening_m[i]), (0, 0, K.width - 1, K.height - 1))
     frame.depth = np.where(robot, 0.0, frame.depth).astype(np.float32)
     return frame
 

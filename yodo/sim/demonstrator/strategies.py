@@ -33,6 +33,7 @@ STRATEGIES = {
 LIFT_M = 0.06
 START_ABOVE_M = 0.12  # the hand waits this far above (and behind) the object, out of contact
 RETREAT_M = 0.10
+PALM_DIRECTION = np.array([-1.0, 0.0, 1.0]) / np.sqrt(2)  # where the palm is, in the grip frame
 
 
 def check_strategy(task: str, strategy: str) -> None:
@@ -88,23 +89,26 @@ def grip(env) -> tuple[np.ndarray, float, float, float]:
     return world_T_grip, float(width), float(depth), float(top)
 
 
-def _goal_rotation(env, oracle, obj_T_grip: np.ndarray) -> np.ndarray:
+def _goal_rotation(env, obj_T_grip: np.ndarray) -> np.ndarray:
     """The goal orientation (receptacle frame) among the task's symmetric ones that keeps the
-    palm highest and turns the hand least from where it is."""
-    rec_R = env.receptacle_pose[:3, :3]
+    palm up and behind the object, as seen from the camera (a person making a video keeps the
+    object in view), and turns the hand least from where it is."""
+    world_T_rec = env.receptacle_pose
     now = env.object_pose[:3, :3] @ obj_T_grip[:3, :3]
     if env.task_name == "battery_assembly":
         lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # negative end to the spring
         options = [lying @ _rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
     else:
-        options = [_rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
         # The oracle's goals also stand a cell on its nub; a person stands it on its negative end.
+        options = [_rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
+    to_camera = env.task.cell.world_T_camera[:3, 3] - world_T_rec[:3, 3]
+    to_camera /= np.linalg.norm(to_camera)
 
     def cost(R):
-        g = rec_R @ R @ obj_T_grip[:3, :3]
-        palm_up = -g[:, 0] @ [0, 0, 1] + g[:, 2] @ [0, 0, 1]
+        g = world_T_rec[:3, :3] @ R @ obj_T_grip[:3, :3]
+        palm = g @ PALM_DIRECTION
         turn = Rotation.from_matrix(now.T @ g).magnitude()
-        return turn - palm_up
+        return turn - palm[2] + 2.0 * float(palm @ to_camera)
 
     return min(options, key=cost)
 
@@ -163,7 +167,7 @@ def human_path(env, strategy: str, rng: np.random.Generator, motion_cfg=None):
 
     oracle = Oracle(env)
     d = oracle.cfg.keypose_distance_m
-    R = _goal_rotation(env, oracle, obj_T_grip)
+    R = _goal_rotation(env, obj_T_grip)
     if strategy == "human_pivot":
         waypoints = _pivot_waypoints(env, R, rng, d)
         contact_from = 2
