@@ -19,6 +19,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/assets.smk"
 include: "workflow/rules/nunocs.smk"
 include: "workflow/rules/oracle.smk"
+include: "workflow/rules/demo.smk"
 
 
 rule all:
@@ -26,4 +27,6 @@ rule all:
         expand(f"{RESULTS}/assets/{{category}}", category=config["categories"]),
         expand(f"{RESULTS}/nunocs/{{category}}/metrics.json", category=config["categories"]),
         f"{RESULTS}/oracle/summary.json",
+        demo_files("parse_metrics.json"),
+        demo_files("parse.png"),
     default_target: True

@@ -60,3 +60,30 @@ def gear_recording(assets_dir):
         return record_oracle_episode(env, seed=2, options=dict(instance="gear2", clearance_mm=0.5))
     finally:
         env.close()
+
+
+@pytest.fixture(scope="session")
+def gear_nunocs_dir(assets_dir, tmp_path_factory) -> Path:
+    """A gear NUNOCS model at the smoke profile (60 samples; about 15 s), as <dir>/gear/model.pt."""
+    root = tmp_path_factory.mktemp("nunocs")
+    data, out = root / "gear" / "data_train", root / "gear"
+    for args in (["datagen", "category=gear", "split=train", f"assets_dir={assets_dir / 'gear'}",
+                  f"out_dir={data}", "samples=60", "seed=0", "workers=1",
+                  f"hydra.run.dir={data}/.hydra_run"],
+                 ["train-nunocs", "category=gear", "nunocs=smoke", "seed=0", f"data_dir={data}",
+                  f"assets_dir={assets_dir / 'gear'}", f"out_dir={out}", "progress=false",
+                  f"hydra.run.dir={out}/.hydra_run_train"]):
+        r = run_yodo(*args)
+        assert r.returncode == 0, r.stderr[-2000:]
+    return root
+
+
+@pytest.fixture(scope="session")
+def gear_demo_dir(assets_dir, tmp_path_factory) -> Path:
+    """One human top-down gear demonstration recorded in the cell (about 15 s)."""
+    from yodo.sim.demonstrator.record import RecordDemoConfig, record
+
+    out = tmp_path_factory.mktemp("demo") / "gear_insertion" / "human_naive"
+    record(RecordDemoConfig(task="gear_insertion", strategy="human_naive", seed=0,
+                            assets_dir=str(assets_dir), out_dir=str(out)))
+    return out

@@ -85,5 +85,15 @@ def test_smoke_dag_runs_end_to_end(workdir):
                 ("battery_assembly", None, False), ("gear_insertion", 0.1, True)):
         assert rows[key]["episodes"] == 1 and rows[key]["success_rate"] == 1.0, rows[key]
     assert (results / "logs" / "oracle" / "summary.log").exists()
+    # One demonstration recorded, parsed without its ground truth, and the parse scored.
+    demo = results / "demos" / "gear_insertion" / "human_naive"
+    record = json.loads((demo / "record.json").read_text())
+    assert record["success"] and record["object"].startswith("gear_train")
+    parse = json.loads((demo / "parse_metrics.json").read_text())
+    assert parse["demo_success"] and parse["frames_lost"] == 0 and parse["n_subgoals"] >= 5
+    assert parse["pos_err_mm_median"] < 2.0 and abs(parse["keypose_distance_m"] - 0.05) < 0.005
+    assert (demo / "parse.png").stat().st_size > 0
+    for rule in ("record_demo", "parse_demo", "score_demo"):
+        assert (results / "logs" / rule / "gear_insertion_human_naive.log").exists()
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr

@@ -41,6 +41,15 @@ STAGES: dict[str, Stage] = {
         Stage("oracle-summary", "gather the oracle's settings into results/oracle/summary.json",
               "oracle_summary", "yodo.sim.oracle_stage:OracleSummaryConfig", "yodo.sim.oracle_stage:summarize",
               "yodo.sim.oracle_stage:validate_summary"),
+        Stage("record-demo", "one demonstration video of a training object (human hand or teleoperated robot), ground truth apart",
+              "record_demo", "yodo.sim.demonstrator.record:RecordDemoConfig", "yodo.sim.demonstrator.record:run_stage",
+              "yodo.sim.demonstrator.record:validate"),
+        Stage("parse-demo", "a demo video -> receptacle-frame trajectory: keypose, sub-goals, attention anchors (parsed.npz, parse.png)",
+              "parse_demo", "yodo.demo.parse:ParseDemoConfig", "yodo.demo.parse:run_stage",
+              "yodo.demo.parse:validate"),
+        Stage("score-demo", "a parse against the demo's ground truth (parse_metrics.json; scoring only)",
+              "score_demo", "yodo.sim.demonstrator.score:ScoreDemoConfig", "yodo.sim.demonstrator.score:run_stage",
+              "yodo.sim.demonstrator.score:validate"),
     ]
 }
 
@@ -51,6 +60,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "nunocs": ("yodo.bench.nunocs:run", "datagen samples/s, NUNOCS training samples/s and inference ms"),
     "sim": ("yodo.bench.sim:run", "real-time factor of the full cell (oracle episodes) and RRT* plan time, one core"),
     "receptacle": ("yodo.bench.receptacle:run", "receptacle pose from one depth image of the cell scene: mm and deg errors"),
+    "demo": ("yodo.bench.demo:run", "demo recording (wall s per simulated s) and parsing (ms per frame), one core"),
     "planner": ("yodo.bench.planner:run", "joint-space RRT*-family plan time and success around a wall, collision-check us, IK ms"),
 }
 

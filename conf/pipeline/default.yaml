@@ -22,3 +22,10 @@ oracle:
     - {task: gear_insertion, tolerance_mm: 5.0, obstacle: true}
     - {task: battery_standing, obstacle: true}
     - {task: battery_assembly, obstacle: true}
+demo_clearance_mm: 0.5   # the demo gear's shaft (the paper demonstrates at 0.5 mm)
+demos:                   # one demonstration per task and strategy (rules record_demo, parse_demo, score_demo)
+  - {task: gear_insertion, strategy: human_naive}
+  - {task: gear_insertion, strategy: human_pivot}
+  - {task: gear_insertion, strategy: teleop_naive}
+  - {task: battery_standing, strategy: human_naive}
+  - {task: battery_assembly, strategy: human_naive}

@@ -19,3 +19,6 @@ oracle:
     - {task: battery_standing}
     - {task: battery_assembly}
     - {task: gear_insertion, tolerance_mm: 0.1, obstacle: true}   # the wall of the paper's Fig. 5d
+demo_clearance_mm: 0.5
+demos:
+  - {task: gear_insertion, strategy: human_naive}

@@ -9,6 +9,8 @@
 wildcard_constraints:
     category="[a-z][a-z0-9_]*",
     layout="open|wall",
+    task="gear_insertion|battery_standing|battery_assembly",
+    strategy="human_naive|human_pivot|teleop_naive",
 
 
 # The oracle's settings (config oracle.settings) as per-setting JSON paths, and each task's category.
@@ -21,3 +23,15 @@ def oracle_setting_files():
 
 TASK_CATEGORY = {"gear_insertion": "gear", "battery_standing": "battery",
                  "battery_assembly": "battery"}
+
+
+# The demonstrations (config demos): each one's directory, and its setting by wildcards.
+def demo_files(name):
+    return [f"{RESULTS}/demos/{d['task']}/{d['strategy']}/{name}" for d in config["demos"]]
+
+
+def demo_setting(w):
+    for d in config["demos"]:
+        if d["task"] == w.task and d["strategy"] == w.strategy:
+            return d
+    raise ValueError(f"no demo {w.task}/{w.strategy} in config demos")

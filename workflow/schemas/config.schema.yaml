@@ -74,4 +74,26 @@ properties:
               description: the variant with a wall between the object and the receptacle (Fig. 5d)
           required: [task]
     required: [episodes, settings]
-required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle]
+  demo_clearance_mm:
+    type: number
+    exclusiveMinimum: 0
+    description: the diametral clearance of the demo gear's shaft, mm
+  demos:
+    type: array
+    minItems: 1
+    description: the demonstrations to record and parse, one per task and strategy
+    items:
+      type: object
+      additionalProperties: false
+      properties:
+        task:
+          type: string
+          enum: [gear_insertion, battery_standing, battery_assembly]
+        strategy:
+          type: string
+          enum: [human_naive, human_pivot, teleop_naive]
+        instance:
+          type: string
+          description: the demo object, a TRAINING instance (default a seeded pick of the train split)
+      required: [task, strategy]
+required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle, demo_clearance_mm, demos]

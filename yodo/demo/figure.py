@@ -61,7 +61,7 @@ def parse_figure(video, parsed: dict, models, n_frames: int = 4) -> bytes:
     meta = video.meta
     fig.suptitle(f"{meta['task']} / {meta['strategy']}: {meta['object']}, keypose at frame "
                  f"{key}, {len(sub)} sub-goals", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.04, right=0.98, top=0.9, bottom=0.08, wspace=0.35, hspace=0.3)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     plt.close(fig)

@@ -8,7 +8,8 @@ the receptacle, and the NUNOCS model; never the demo's ground truth (the import 
    background frame, the table plane, DBSCAN; the object's cluster is the one on the table whose
    size fits the demo object's model (a hand or an arm in view is larger, or higher).
 2. NUNOCS gives the 9D pose; model-based ICP with the demo object's CAD model refines it to the
-   instance's 6D pose (from the guess and its box turned onto itself: ``refine``).
+   instance's 6D pose (from the guess, its box turned onto itself, and turns spread over all
+   orientations: ``refine``).
 3. The receptacle's pose from the same frame (``perception.receptacle_pose``). A tray's half
    turn is not in its depth: the demo decides it, as the demonstrated cell ends with its negative
    end at the spring, which the tray's model has at -x.
@@ -53,14 +54,15 @@ class RefineConfig:
     model_samples: int = 4000
     icp_distances_m: tuple[float, ...] = (0.01, 0.004, 0.0015)
     icp_iterations: int = 40
+    random_starts: int = 96  # besides the guess's 24 box turns
+    keep: int = 6  # starts refined past the coarsest stage
 
 
 @dataclass
 class ParseDemoConfig:
-    video: str = MISSING  # results/demos/<task>/<strategy>/video.npz
-    nunocs_model: str = MISSING  # results/nunocs/<category>/model.pt
+    demo_dir: str = MISSING  # results/demos/<task>/<strategy>: reads video.npz, writes parsed.*
+    nunocs_dir: str = "results/nunocs"  # <nunocs_dir>/<category>/model.pt
     assets_dir: str = "results/assets"
-    out_dir: str = MISSING
     keypose_distance_m: float = 0.05
     discretisation_mm: float = 2.0
     discretisation_deg: float = 2.0
@@ -84,6 +86,8 @@ def validate(cfg: ParseDemoConfig) -> None:
     require(cfg.discretisation_deg > 0, "discretisation_deg", "must be > 0")
     require(cfg.model_points >= 100, "model_points", "must be >= 100")
     require(cfg.refine.model_samples >= 100, "refine.model_samples", "must be >= 100")
+    require(cfg.refine.random_starts >= 0, "refine.random_starts", "must be >= 0")
+    require(cfg.refine.keep >= 1, "refine.keep", "must be >= 1")
     require(len(cfg.refine.icp_distances_m) > 0 and all(d > 0 for d in cfg.refine.icp_distances_m),
             "refine.icp_distances_m", "needs at least one positive distance")
     validate_segmentation(cfg.segmentation)
@@ -166,45 +170,60 @@ def first_segment(video: DemoVideo, models: SceneModels, cfg: ParseDemoConfig, m
     return frame, max(fits, key=lambda s: s.size), scene.plane
 
 
-def _box_turns() -> list[np.ndarray]:
-    """The 24 rotations that map a box's axes onto its axes (the identity first)."""
+def _starts(world_T_guess: np.ndarray, obj_T_box: np.ndarray, n_random: int,
+            seed: int) -> list[np.ndarray]:
+    """The guess, the guess with its box's axes turned onto one another (the 24 rotations of a
+    cube, about the box centre), then seeded rotations spread over all of SO(3)."""
     from scipy.spatial.transform import Rotation
 
-    turns = Rotation.create_group("O").as_matrix()
-    turns = sorted(turns, key=lambda R: -np.trace(R))  # the identity first
+    cube = sorted(Rotation.create_group("O").as_matrix(), key=lambda R: -np.trace(R))
+    spread = Rotation.random(n_random, random_state=seed).as_matrix() if n_random else []
     out = []
-    for R in turns:
-        T = np.eye(4)
-        T[:3, :3] = np.rint(R)
-        out.append(T)
+    for R in [*cube, *spread]:
+        turn = np.eye(4)
+        turn[:3, :3] = R
+        out.append(world_T_guess @ obj_T_box @ turn @ invert(obj_T_box))
     return out
 
 
 def refine(points_world: np.ndarray, world_T_guess: np.ndarray, models: SceneModels,
            cfg: RefineConfig, seed: int) -> tuple[np.ndarray, float, int]:
-    """Model-based ICP of the segmented points onto the CAD model, from NUNOCS's guess and from
-    the guess with its box's axes turned onto one another (24 starts about the box centre):
-    which end of a cell is up is a guess of NUNOCS's, and a weak net can mix the axes. The best
-    fit (inlier fraction to 1 %, then RMS) wins; the guess itself wins ties.
+    """Model-based ICP of the segmented points onto the CAD model, started from NUNOCS's guess
+    and from turns of it (``_starts``): which end of a cell is up is a guess of NUNOCS's, and a
+    weak net can mix the axes or tilt a thin gear. Every start gets the coarsest ICP stage; the
+    ``keep`` best go through the finer ones. The best fit (inlier fraction to 1 %, then RMS)
+    wins, the guess itself on a tie.
     Returns (world_T_object, inlier RMS, index of the winning start, 0 = NUNOCS's)."""
     pts, idx = trimesh.sample.sample_surface(models.mesh, cfg.model_samples, seed=seed)
     model = o3d_cloud(np.asarray(pts))
     model.normals = o3d.utility.Vector3dVector(models.mesh.face_normals[idx])
     src = o3d_cloud(points_world)
-    box = models.obj_T_box
+
+    def icp(T, d):
+        return reg.registration_icp(
+            src, model, d, T,
+            reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=max(d / 2, 5e-4))),
+            reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations))
+
+    def score(res):
+        return (round(res.fitness, 2), -round(res.inlier_rmse, 5))
+
+    coarse = []
+    for k, start in enumerate(_starts(world_T_guess, models.obj_T_box, cfg.random_starts, seed)):
+        res = icp(invert(start), cfg.icp_distances_m[0])
+        coarse.append((score(res), -k, np.asarray(res.transformation)))
+    coarse.sort(key=lambda c: (c[0], c[1]), reverse=True)
     best = None
-    for k, turn in enumerate(_box_turns()):
-        T = invert(world_T_guess @ box @ turn @ invert(box))
+    for _, negk, T in coarse[:cfg.keep]:
         res = None
-        for d in cfg.icp_distances_m:
-            res = reg.registration_icp(
-                src, model, d, T,
-                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=max(d / 2, 5e-4))),
-                reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations))
+        for d in cfg.icp_distances_m[1:]:
+            res = icp(T, d)
             T = np.asarray(res.transformation)
-        score = (round(res.fitness, 2), -round(res.inlier_rmse, 5))
-        if best is None or score > best[0]:
-            best = (score, invert(T), res.inlier_rmse, k)
+        if res is None:
+            res = icp(T, cfg.icp_distances_m[0])
+        key = (score(res), negk)
+        if best is None or key > best[0]:
+            best = (key, invert(T), res.inlier_rmse, -negk)
     return best[1], float(best[2]), best[3]
 
 
@@ -243,12 +262,14 @@ def parse(cfg: ParseDemoConfig) -> dict:
     validate(cfg)
     timings = {}
     t_all = time.perf_counter()
-    video = DemoVideo.load(cfg.video)
+    out = Path(cfg.demo_dir)
+    video = DemoVideo.load(out / "video.npz")
     meta = video.meta
     models = load_models(cfg.assets_dir, meta)
-    nunocs = load_model(cfg.nunocs_model)
+    model_path = Path(cfg.nunocs_dir) / meta["category"] / "model.pt"
+    nunocs = load_model(model_path)
     if nunocs.category and nunocs.category != meta["category"]:
-        raise YodoError(f"NUNOCS model {cfg.nunocs_model} is for {nunocs.category!r}, the demo "
+        raise YodoError(f"NUNOCS model {model_path} is for {nunocs.category!r}, the demo "
                         f"object is a {meta['category']!r}")
     masker = None
     if video.robot:
@@ -290,7 +311,6 @@ def parse(cfg: ParseDemoConfig) -> dict:
     timings["trajectory_ms"] = (time.perf_counter() - t) * 1e3
     timings["total_s"] = time.perf_counter() - t_all
 
-    out = Path(cfg.out_dir)
     arrays = dict(
         subgoal_frames=np.asarray(sub), keypose_frame=np.array(key),
         # The category frame (the NUNOCS box) of the demo object, in the receptacle frame.
@@ -333,4 +353,4 @@ def run_stage(cfg: ParseDemoConfig) -> None:
     s = parse(cfg)
     print(f"parse-demo: {s['task']} {s['strategy']}: {s['frames']} frames tracked at "
           f"{s['frames_per_s']:.0f} frames/s, keypose at frame {s['keypose_frame']}, "
-          f"{s['n_subgoals']} sub-goals -> {cfg.out_dir}")
+          f"{s['n_subgoals']} sub-goals -> {cfg.demo_dir}")

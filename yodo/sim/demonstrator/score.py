@@ -6,7 +6,8 @@ tracked object) against the true one at the same frame: the position of the obje
 (which no symmetry moves) in mm, and the rotation in degrees modulo the object's symmetry (the
 angle between the axes for a solid of revolution; unsigned where it may be turned over). Also:
 the keypose's true distance from the receptacle, the parsed anchors' distance from the anchors
-that the true poses give, and the frames the tracker lost.
+that the true poses give (and how much farther from the receptacle the parsed anchor truly
+is than the true one), and the frames the tracker lost.
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ class ScoreDemoConfig:
 
 
 def validate(cfg: ScoreDemoConfig) -> None:
-    pass
+    from yodo.errors import require
+
+    require(bool(cfg.demo_dir), "demo_dir", "must name a demo's directory")
 
 
 def pose_errors(T_est: np.ndarray, T_true: np.ndarray, centre: np.ndarray, *, axis: bool,
@@ -87,9 +90,13 @@ def score(cfg: ScoreDemoConfig) -> dict:
     key = int(parsed["keypose_frame"])
     T = true_traj[key]
     key_dist = float(distance(pts @ T[:3, :3].T + T[:3, 3]).min())
-    true_idx, _ = anchors(true_traj[frames], pts, distance)
+    true_idx, true_omega = anchors(true_traj[frames], pts, distance)
     parsed_anchor = parsed["anchors_nunocs"] * parsed["extents"] + models.bounds[0]
     anchor_mm = np.linalg.norm(parsed_anchor - pts[true_idx], axis=1) * 1e3
+    # Where many points are about as near (a bore around its shaft), which one is the argmax
+    # is arbitrary: how much farther from the receptacle the parsed anchor truly is says more.
+    gap_mm = np.array([distance((T[:3, :3] @ a + T[:3, 3])[None])[0] - om
+                       for T, a, om in zip(true_traj[frames], parsed_anchor, true_omega)]) * 1e3
     # A shaft or a platform has only a tilt; a tray's yaw counts (its half turn included).
     rec_pos, rec_rot = pose_errors(parsed["world_T_receptacle"][None],
                                    truth["receptacle_pose"][None], np.zeros(3),
@@ -101,6 +108,8 @@ def score(cfg: ScoreDemoConfig) -> dict:
         rot_err_deg_median=float(np.median(rot)), rot_err_deg_max=float(rot.max()),
         keypose_distance_m=key_dist, keypose_frame=key,
         anchor_err_mm_median=float(np.median(anchor_mm)), anchor_err_mm_max=float(anchor_mm.max()),
+        anchor_omega_gap_mm_median=float(np.median(gap_mm)),
+        anchor_omega_gap_mm_max=float(gap_mm.max()),
         frames_lost=0,  # a parse that loses a frame fails instead of writing parsed.npz
         frames=int(len(true_traj)),
         trajectory_pos_err_mm_median=float(np.median(all_pos)),

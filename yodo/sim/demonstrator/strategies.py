@@ -40,11 +40,10 @@ def check_strategy(task: str, strategy: str) -> None:
     if task not in STRATEGIES:
         raise YodoError(f"unknown task {task!r}; known: {', '.join(STRATEGIES)}")
     if strategy not in STRATEGIES[task]:
-        known = sorted({s for v in STRATEGIES.values() for s in v})
-        why = ("it does not fit this task" if strategy in known
-               else f"known strategies: {', '.join(known)}")
-        raise YodoError(f"strategy {strategy!r} is not a {task} demonstration ({why}); "
-                        f"{task} has: {', '.join(STRATEGIES[task])}")
+        known = {s for v in STRATEGIES.values() for s in v}
+        what = "does not fit" if strategy in known else "is no strategy of"
+        raise YodoError(f"{strategy!r} {what} {task}; its strategies: "
+                        f"{', '.join(STRATEGIES[task])}")
 
 
 def _rot(axis: str, angle: float) -> np.ndarray:

@@ -1,0 +1,42 @@
+import numpy as np
+import trimesh
+
+from yodo.demo.attention import anchors, attention
+from yodo.demo.trajectory import ReceptacleDistance
+
+
+def test_attention_is_highest_nearest_the_receptacle():
+    a = attention(np.array([0.01, -0.001, 0.0005]))
+    assert a.argmax() == 1 and np.all((a > 0) & (a < 1))
+
+
+def _load(built_assets, category, instance, receptacle_kind, clearance=None):
+    root, manifest = built_assets[category]
+    inst = next(e for e in manifest["instances"] if e["name"] == instance)
+    recs = [r for r in manifest["receptacles"] if r.get("for_instance") == instance
+            and r["kind"] == receptacle_kind]
+    if clearance is not None:
+        recs = [min(recs, key=lambda r: abs(r["params"]["nominal_clearance_mm"] - clearance))]
+    rec = recs[0]
+    mesh = trimesh.load(root / inst["mesh"], force="mesh")
+    return inst, rec, mesh, trimesh.load(root / rec["mesh"], force="mesh")
+
+
+def test_a_standing_cell_is_anchored_on_its_negative_end(built_assets):
+    inst, rec, mesh, platform = _load(built_assets, "battery", "cell_a", "platform")
+    pts = np.asarray(trimesh.sample.sample_surface(mesh, 3000, seed=0)[0])
+    T = np.eye(4)
+    T[2, 3] = rec["params"]["height_mm"] * 1e-3 + 0.3e-3  # standing, negative end down
+    idx, omega = anchors(T[None], pts, ReceptacleDistance(platform))
+    p = pts[idx[0]]
+    assert p[2] < 1e-4 and omega[0] < 1e-3  # on the flat end face (z = 0 of the cell)
+
+
+def test_a_seated_gear_is_anchored_on_its_bore(built_assets):
+    inst, rec, mesh, shaft = _load(built_assets, "gear", "gear_train01", "shaft", clearance=0.5)
+    pts = np.asarray(trimesh.sample.sample_surface(mesh, 4000, seed=0)[0])
+    T = np.eye(4)
+    T[2, 3] = rec["params"]["base_height_mm"] * 1e-3 + 1e-3  # down the shaft, 1 mm above its base
+    idx, _ = anchors(T[None], pts, ReceptacleDistance(shaft))
+    r = np.linalg.norm(pts[idx[0], :2]) * 1e3
+    assert abs(r - inst["params"]["bore_diameter_mm"] / 2) < 0.05

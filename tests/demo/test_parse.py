@@ -1,0 +1,94 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from yodo.demo.parse import ParseDemoConfig, parse
+from yodo.demo.video import DemoVideo
+from yodo.errors import YodoError
+
+
+def _copy(src, dst, *, truth=False):
+    dst.mkdir(parents=True)
+    shutil.copy(src / "video.npz", dst / "video.npz")
+    if truth:
+        shutil.copy(src / "ground_truth.npz", dst / "ground_truth.npz")
+    return dst
+
+
+def _cfg(demo, nunocs, assets):
+    return ParseDemoConfig(demo_dir=str(demo), nunocs_dir=str(nunocs), assets_dir=str(assets))
+
+
+@pytest.fixture(scope="module")
+def parsed_demo(gear_demo_dir, gear_nunocs_dir, assets_dir, tmp_path_factory):
+    """The recorded gear demo parsed with its ground truth deleted (not even beside it)."""
+    demo = _copy(gear_demo_dir, tmp_path_factory.mktemp("parse") / "demo")
+    summary = parse(_cfg(demo, gear_nunocs_dir, assets_dir))
+    return demo, summary
+
+
+def test_the_parse_runs_without_the_ground_truth_and_recovers_the_sub_goals(
+        parsed_demo, gear_demo_dir, assets_dir):
+    from yodo.sim.demonstrator.score import ScoreDemoConfig, score
+
+    demo, summary = parsed_demo
+    assert not (demo / "ground_truth.npz").exists()
+    assert {p.name for p in demo.iterdir()} >= {"parsed.npz", "parsed.json", "parse.png"}
+    assert summary["frames_per_s"] >= 10
+    shutil.copy(gear_demo_dir / "ground_truth.npz", demo / "ground_truth.npz")
+    m = score(ScoreDemoConfig(demo_dir=str(demo), assets_dir=str(assets_dir),
+                              out=str(demo / "parse_metrics.json")))
+    assert m["demo_success"] and m["frames_lost"] == 0 and m["n_subgoals"] >= 5
+    assert m["pos_err_mm_median"] <= 1.0 and m["rot_err_deg_median"] <= 1.0
+    assert m["pos_err_mm_max"] <= 3.0 and m["rot_err_deg_max"] <= 3.0
+    assert abs(m["keypose_distance_m"] - 0.05) <= 0.005
+    # The anchors of a gear going down its shaft lie about as near it as the true ones.
+    assert m["anchor_omega_gap_mm_median"] < 0.5
+    assert json.loads((demo / "parse_metrics.json").read_text()) == m
+
+
+def test_the_parsed_trajectory_holds_what_catbc_needs(parsed_demo):
+    demo, summary = parsed_demo
+    with np.load(demo / "parsed.npz") as z:
+        sub, frames, key = z["subgoals"], z["subgoal_frames"], int(z["keypose_frame"])
+        anchors, shape = z["anchors_nunocs"], z["shape_nunocs"]
+    assert frames[0] == key == summary["keypose_frame"] and len(sub) == len(frames) == len(anchors)
+    assert np.all((anchors >= -1e-6) & (anchors <= 1 + 1e-6)) and shape.shape[1] == 3
+    # 2 mm / 2 deg apart (the gear is symmetric about its axis), the last pose kept.
+    steps = np.linalg.norm(np.diff(sub[:, :3, 3], axis=0), axis=1) * 1e3
+    tilts = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", sub[1:, :3, 2], sub[:-1, :3, 2]), -1, 1)))
+    assert np.all((steps[:-1] >= 2.0 - 1e-9) | (tilts[:-1] >= 2.0 - 1e-9))
+
+
+def test_a_first_frame_without_the_object_is_an_error(gear_demo_dir, gear_nunocs_dir, assets_dir,
+                                                       tmp_path):
+    video = DemoVideo.load(gear_demo_dir / "video.npz")
+    video.depth[0] = video.background  # nothing but the cell
+    demo = tmp_path / "demo"
+    video.save(demo / "video.npz")
+    with pytest.raises(YodoError, match="first frame shows no object"):
+        parse(_cfg(demo, gear_nunocs_dir, assets_dir))
+    assert [p.name for p in demo.iterdir()] == ["video.npz"]
+
+
+def test_a_lost_track_is_an_error_naming_the_frame_and_writes_nothing(
+        gear_demo_dir, gear_nunocs_dir, assets_dir, tmp_path):
+    video = DemoVideo.load(gear_demo_dir / "video.npz")
+    video.depth[40:] = video.background  # the object vanishes from frame 40 on
+    video.gray[40:] = video.gray[0]
+    demo = tmp_path / "demo"
+    video.save(demo / "video.npz")
+    with pytest.raises(YodoError, match=r"lost the demo object at frame \d+ .*no parse written"):
+        parse(_cfg(demo, gear_nunocs_dir, assets_dir))
+    assert [p.name for p in demo.iterdir()] == ["video.npz"]
+
+
+def test_a_test_instance_as_demo_object_is_refused(gear_demo_dir, gear_nunocs_dir, assets_dir,
+                                                    tmp_path):
+    video = DemoVideo.load(gear_demo_dir / "video.npz")
+    video.meta["object"] = "gear1"
+    video.save(tmp_path / "video.npz")
+    with pytest.raises(YodoError, match="test instance"):
+        parse(_cfg(tmp_path, gear_nunocs_dir, assets_dir))

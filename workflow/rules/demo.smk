@@ -1,0 +1,70 @@
+# One visual demonstration per task (config demos): recorded, parsed (never reading the ground
+# truth), and the parse scored against it (scoring only).
+
+
+rule record_demo:
+    input:
+        lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        video=f"{RESULTS}/demos/{{task}}/{{strategy}}/video.npz",
+        truth=f"{RESULTS}/demos/{{task}}/{{strategy}}/ground_truth.npz",
+        summary=f"{RESULTS}/demos/{{task}}/{{strategy}}/record.json",
+    log:
+        f"{RESULTS}/logs/record_demo/{{task}}_{{strategy}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/record_demo/{{task}}_{{strategy}}.tsv"
+    params:
+        out_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
+        instance=lambda w: demo_setting(w).get("instance") or "null",
+        clearance=config["demo_clearance_mm"],
+        seed=config["seed"],
+        assets=f"{RESULTS}/assets",
+    threads: 1
+    shell:
+        "yodo record-demo task={wildcards.task} strategy={wildcards.strategy} "
+        "instance={params.instance} clearance_mm={params.clearance} seed={params.seed} "
+        "assets_dir={params.assets} out_dir={params.out_dir} "
+        "hydra.run.dir={params.out_dir}/.hydra_run_record > {log} 2>&1"
+
+
+rule parse_demo:
+    input:
+        video=f"{RESULTS}/demos/{{task}}/{{strategy}}/video.npz",
+        model=lambda w: f"{RESULTS}/nunocs/{TASK_CATEGORY[w.task]}/model.pt",
+        assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        parsed=f"{RESULTS}/demos/{{task}}/{{strategy}}/parsed.npz",
+        summary=f"{RESULTS}/demos/{{task}}/{{strategy}}/parsed.json",
+        picture=f"{RESULTS}/demos/{{task}}/{{strategy}}/parse.png",
+    log:
+        f"{RESULTS}/logs/parse_demo/{{task}}_{{strategy}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/parse_demo/{{task}}_{{strategy}}.tsv"
+    params:
+        demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
+        nunocs=f"{RESULTS}/nunocs",
+        assets=f"{RESULTS}/assets",
+    threads: 1
+    shell:
+        "yodo parse-demo demo_dir={params.demo_dir} nunocs_dir={params.nunocs} "
+        "assets_dir={params.assets} hydra.run.dir={params.demo_dir}/.hydra_run_parse > {log} 2>&1"
+
+
+rule score_demo:
+    input:
+        parsed=f"{RESULTS}/demos/{{task}}/{{strategy}}/parsed.npz",
+        truth=f"{RESULTS}/demos/{{task}}/{{strategy}}/ground_truth.npz",
+        assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        f"{RESULTS}/demos/{{task}}/{{strategy}}/parse_metrics.json",
+    log:
+        f"{RESULTS}/logs/score_demo/{{task}}_{{strategy}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/score_demo/{{task}}_{{strategy}}.tsv"
+    params:
+        demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
+        assets=f"{RESULTS}/assets",
+    threads: 1
+    shell:
+        "yodo score-demo demo_dir={params.demo_dir} assets_dir={params.assets} out={output} "
+        "hydra.run.dir={params.demo_dir}/.hydra_run_score > {log} 2>&1"
