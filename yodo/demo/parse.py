@@ -15,7 +15,9 @@ the receptacle, and the NUNOCS model; never the demo's ground truth (the import 
    end at the spring, which the tray's model has at -x.
 4. The model-free tracker from frame 0 to the end, through the hand's occlusion (a robot
    demonstrator: its own pixels masked and its hand as the prior, ``CellTracker``). A lost frame
-   is an error naming it.
+   is an error naming it. Each tracked pose is then refined on the demo object's CAD model from
+   the points the tracker took for the object (``refine_track``): a model-free track keeps the
+   errors of views it never saw.
 5. Every pose in the receptacle frame; keypose, sub-goals (``trajectory.py``), attention anchors
    (``attention.py``) in the demo object's NUNOCS coordinates.
 
@@ -42,7 +44,7 @@ from yodo.demo.video import DemoVideo
 from yodo.errors import ArtifactError, YodoError, require
 from yodo.io import atomic_write_json, read_json, write_npz
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
-from yodo.perception.cloud import invert, o3d_cloud, transform
+from yodo.perception.cloud import PerceptionError, backproject, invert, o3d_cloud, transform
 from yodo.perception.segmentation import SegmentationConfig, segment_scene
 
 log = logging.getLogger("yodo.parse_demo")
@@ -56,6 +58,12 @@ class RefineConfig:
     icp_iterations: int = 40
     random_starts: int = 96  # besides the guess's 24 box turns
     keep: int = 6  # starts refined past the coarsest stage
+    # Each tracked frame, refined on the model (refine_track): off with track=false.
+    track: bool = True
+    track_icp_distances_m: tuple[float, ...] = (0.003, 0.001)
+    track_min_fitness: float = 0.6
+    track_max_correction_m: float = 0.005
+    track_max_correction_deg: float = 5.0
 
 
 @dataclass
@@ -88,6 +96,7 @@ def validate(cfg: ParseDemoConfig) -> None:
     require(cfg.refine.model_samples >= 100, "refine.model_samples", "must be >= 100")
     require(cfg.refine.random_starts >= 0, "refine.random_starts", "must be >= 0")
     require(cfg.refine.keep >= 1, "refine.keep", "must be >= 1")
+    require(0 <= cfg.refine.track_min_fitness <= 1, "refine.track_min_fitness", "must be in [0, 1]")
     require(len(cfg.refine.icp_distances_m) > 0 and all(d > 0 for d in cfg.refine.icp_distances_m),
             "refine.icp_distances_m", "needs at least one positive distance")
     validate_segmentation(cfg.segmentation)
@@ -152,8 +161,6 @@ def _robot_free(video: DemoVideo, i: int, masker):
 
 def first_segment(video: DemoVideo, models: SceneModels, cfg: ParseDemoConfig, masker=None):
     """The demo object's cluster in frame 0."""
-    from yodo.perception.cloud import PerceptionError
-
     frame = _robot_free(video, 0, masker)
     scene = segment_scene(frame, background_depth=video.background, cfg=cfg.segmentation)
     size = float(np.linalg.norm(models.bounds[1] - models.bounds[0]))
@@ -186,45 +193,78 @@ def _starts(world_T_guess: np.ndarray, obj_T_box: np.ndarray, n_random: int,
     return out
 
 
-def refine(points_world: np.ndarray, world_T_guess: np.ndarray, models: SceneModels,
-           cfg: RefineConfig, seed: int) -> tuple[np.ndarray, float, int]:
-    """Model-based ICP of the segmented points onto the CAD model, started from NUNOCS's guess
-    and from turns of it (``_starts``): which end of a cell is up is a guess of NUNOCS's, and a
-    weak net can mix the axes or tilt a thin gear. Every start gets the coarsest ICP stage; the
-    ``keep`` best go through the finer ones. The best fit (inlier fraction to 1 %, then RMS)
-    wins, the guess itself on a tie.
-    Returns (world_T_object, inlier RMS, index of the winning start, 0 = NUNOCS's)."""
-    pts, idx = trimesh.sample.sample_surface(models.mesh, cfg.model_samples, seed=seed)
-    model = o3d_cloud(np.asarray(pts))
-    model.normals = o3d.utility.Vector3dVector(models.mesh.face_normals[idx])
-    src = o3d_cloud(points_world)
+class ModelFit:
+    """Point-to-plane ICP (Tukey-robust, coarse to fine) of observed points onto the demo
+    object's CAD model, which the parse may use: it is a training object."""
 
-    def icp(T, d):
-        return reg.registration_icp(
-            src, model, d, T,
-            reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=max(d / 2, 5e-4))),
-            reg.ICPConvergenceCriteria(max_iteration=cfg.icp_iterations))
+    def __init__(self, models: SceneModels, cfg: RefineConfig, seed: int):
+        pts, idx = trimesh.sample.sample_surface(models.mesh, cfg.model_samples, seed=seed)
+        self.model = o3d_cloud(np.asarray(pts))
+        self.model.normals = o3d.utility.Vector3dVector(models.mesh.face_normals[idx])
+        self.iterations = cfg.icp_iterations
+
+    def __call__(self, src, obj_T_world: np.ndarray, distances) -> tuple[np.ndarray, object]:
+        """(obj_T_world fitted, Open3D's last result); src an Open3D cloud (world frame)."""
+        T, res = obj_T_world, None
+        for d in distances:
+            res = reg.registration_icp(
+                src, self.model, d, T,
+                reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=max(d / 2, 5e-4))),
+                reg.ICPConvergenceCriteria(max_iteration=self.iterations))
+            T = np.asarray(res.transformation)
+        return T, res
+
+
+def refine(points_world: np.ndarray, world_T_guess: np.ndarray, models: SceneModels,
+           fit: ModelFit, cfg: RefineConfig, seed: int) -> tuple[np.ndarray, float, int]:
+    """The demo object's 6D pose: ICP onto its CAD model started from NUNOCS's guess and from
+    turns of it (``_starts``): which end of a cell is up is a guess of NUNOCS's, and a weak net
+    can mix the axes or tilt a thin gear. Every start gets the coarsest stage; the ``keep``
+    best go through the finer ones. The best fit (inlier fraction to 1 %, then RMS) wins, the
+    guess itself on a tie.
+    Returns (world_T_object, inlier RMS, index of the winning start, 0 = NUNOCS's)."""
+    src = o3d_cloud(points_world)
 
     def score(res):
         return (round(res.fitness, 2), -round(res.inlier_rmse, 5))
 
     coarse = []
     for k, start in enumerate(_starts(world_T_guess, models.obj_T_box, cfg.random_starts, seed)):
-        res = icp(invert(start), cfg.icp_distances_m[0])
-        coarse.append((score(res), -k, np.asarray(res.transformation)))
+        T, res = fit(src, invert(start), cfg.icp_distances_m[:1])
+        coarse.append((score(res), -k, T))
     coarse.sort(key=lambda c: (c[0], c[1]), reverse=True)
     best = None
     for _, negk, T in coarse[:cfg.keep]:
-        res = None
-        for d in cfg.icp_distances_m[1:]:
-            res = icp(T, d)
-            T = np.asarray(res.transformation)
-        if res is None:
-            res = icp(T, cfg.icp_distances_m[0])
+        T, res = fit(src, T, cfg.icp_distances_m[1:] or cfg.icp_distances_m[:1])
         key = (score(res), negk)
         if best is None or key > best[0]:
             best = (key, invert(T), res.inlier_rmse, -negk)
     return best[1], float(best[2]), best[3]
+
+
+def refine_track(video: DemoVideo, poses: np.ndarray, pixels: list, fit: ModelFit,
+                 cfg: RefineConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Each tracked pose refined on the demo object's CAD model, from the points the tracker
+    took for the object in that frame: the model-free track keeps its errors (a view it never
+    saw, a hand over it), a model does not. A fit that moves the pose further than
+    ``track_max_correction_*`` or explains too few of the points is not taken.
+    Returns (poses, whether each frame was refined)."""
+    out, taken = poses.copy(), np.zeros(len(poses), bool)
+    cam = np.asarray(video.world_T_camera, np.float64)
+    for i, pix in enumerate(pixels):
+        if pix is None or len(pix) < 20:
+            continue
+        pts, _ = backproject(video.depth[i], video.intrinsics, np.asarray(pix))
+        if len(pts) < 20:
+            continue
+        T, res = fit(o3d_cloud(transform(cam, pts)), invert(poses[i]), cfg.track_icp_distances_m)
+        world_T = invert(T)
+        moved = np.linalg.norm(world_T[:3, 3] - poses[i][:3, 3])
+        turned = np.degrees(np.arccos(np.clip((np.trace(world_T[:3, :3].T @ poses[i][:3, :3]) - 1) / 2, -1, 1)))
+        if (res.fitness >= cfg.track_min_fitness and moved <= cfg.track_max_correction_m
+                and turned <= cfg.track_max_correction_deg):
+            out[i], taken[i] = world_T, True
+    return out, taken
 
 
 def _track(video: DemoVideo, frame0, mask, world_T_obj, models: SceneModels,
@@ -235,7 +275,7 @@ def _track(video: DemoVideo, frame0, mask, world_T_obj, models: SceneModels,
         tracker.start(video.observation(0), mask, world_T_obj, bounds=models.bounds)
     else:  # a person's hand: no kinematics to mask it or to predict from
         tracker.tracker.start(frame0, mask, world_T_obj, bounds=models.bounds)
-    poses, conf = [world_T_obj], [1.0]
+    poses, conf, pixels = [world_T_obj], [1.0], [np.flatnonzero(mask.reshape(-1))]
     t0 = time.perf_counter()
     for i in range(1, len(video)):
         if video.robot:
@@ -249,10 +289,11 @@ def _track(video: DemoVideo, frame0, mask, world_T_obj, models: SceneModels,
                             f"(t = {video.t[i]:.1f} s): {res.reason}; no parse written")
         poses.append(res.pose)
         conf.append(res.confidence)
+        pixels.append(res.mask)
         if i % 50 == 0:
             log.info("tracked %d / %d frames", i, len(video))
     ms = (time.perf_counter() - t0) * 1e3 / max(1, len(video) - 1)
-    return np.stack(poses), np.asarray(conf), ms
+    return np.stack(poses), np.asarray(conf), pixels, ms
 
 
 def parse(cfg: ParseDemoConfig) -> dict:
@@ -283,7 +324,8 @@ def parse(cfg: ParseDemoConfig) -> dict:
     pose9 = predict(nunocs, seg.points_camera)
     world_T_box = np.asarray(frame0.world_T_camera) @ pose9.camera_T_nunocs
     guess = world_T_box @ invert(models.obj_T_box)
-    world_T_obj, rmse, start = refine(seg.points_world, guess, models, cfg.refine, cfg.seed)
+    fit = ModelFit(models, cfg.refine, cfg.seed)
+    world_T_obj, rmse, start = refine(seg.points_world, guess, models, fit, cfg.refine, cfg.seed)
     timings["start_ms"] = (time.perf_counter() - t) * 1e3
 
     t = time.perf_counter()
@@ -292,8 +334,13 @@ def parse(cfg: ParseDemoConfig) -> dict:
     world_T_rec = rec_est.world_T_receptacle
     timings["receptacle_ms"] = (time.perf_counter() - t) * 1e3
 
-    world_T_objs, confidence, timings["track_ms_per_frame"] = _track(
+    world_T_objs, confidence, pixels, timings["track_ms_per_frame"] = _track(
         video, frame0, seg.mask, world_T_obj, models, cfg)
+    refined = np.zeros(len(video), bool)
+    if cfg.refine.track:
+        t = time.perf_counter()
+        world_T_objs, refined = refine_track(video, world_T_objs, pixels, fit, cfg.refine)
+        timings["refine_ms_per_frame"] = (time.perf_counter() - t) * 1e3 / len(video)
     if meta["receptacle_kind"] == "battery_tray":
         world_T_rec = _tray_half_turn(world_T_rec, world_T_objs[-1], models)
 
@@ -325,8 +372,10 @@ def parse(cfg: ParseDemoConfig) -> dict:
                    frames=len(video), keypose_frame=int(key), n_subgoals=len(sub),
                    start_icp_rmse_mm=rmse * 1e3, start_turned=start != 0, receptacle_fitness=rec_est.fitness,
                    nunocs_upside_down_p=pose9.upside_down_p,
-                   poor_frames=int((confidence < 0.5).sum()), timings=timings,
-                   frames_per_s=1e3 / timings["track_ms_per_frame"])
+                   poor_frames=int((confidence < 0.5).sum()),
+                   model_refined_frames=int(refined.sum()), timings=timings,
+                   frames_per_s=1e3 / (timings["track_ms_per_frame"]
+                                       + timings.get("refine_ms_per_frame", 0.0)))
     from yodo.demo.figure import parse_figure
 
     png = parse_figure(video, arrays, models)

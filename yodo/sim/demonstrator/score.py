@@ -90,13 +90,19 @@ def score(cfg: ScoreDemoConfig) -> dict:
     key = int(parsed["keypose_frame"])
     T = true_traj[key]
     key_dist = float(distance(pts @ T[:3, :3].T + T[:3, 3]).min())
+    # Anchors as the points of contact they stand for, in the receptacle's frame: an object
+    # symmetric about its axis has no angle of its own about it, so its anchor's coordinates
+    # are only defined with the pose they go with.
     true_idx, true_omega = anchors(true_traj[frames], pts, distance)
     parsed_anchor = parsed["anchors_nunocs"] * parsed["extents"] + models.bounds[0]
-    anchor_mm = np.linalg.norm(parsed_anchor - pts[true_idx], axis=1) * 1e3
+    at_parsed = np.einsum("nij,nj->ni", parsed_traj[frames, :3, :3], parsed_anchor) + \
+        parsed_traj[frames, :3, 3]
+    at_true = np.einsum("nij,nj->ni", true_traj[frames, :3, :3], pts[true_idx]) + \
+        true_traj[frames, :3, 3]
+    anchor_mm = np.linalg.norm(at_parsed - at_true, axis=1) * 1e3
     # Where many points are about as near (a bore around its shaft), which one is the argmax
-    # is arbitrary: how much farther from the receptacle the parsed anchor truly is says more.
-    gap_mm = np.array([distance((T[:3, :3] @ a + T[:3, 3])[None])[0] - om
-                       for T, a, om in zip(true_traj[frames], parsed_anchor, true_omega)]) * 1e3
+    # is arbitrary: how much farther from the receptacle the parsed anchor is says more.
+    gap_mm = (distance(at_parsed) - true_omega) * 1e3
     # A shaft or a platform has only a tilt; a tray's yaw counts (its half turn included).
     rec_pos, rec_rot = pose_errors(parsed["world_T_receptacle"][None],
                                    truth["receptacle_pose"][None], np.zeros(3),
