@@ -46,6 +46,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"yodo: error: unknown stage '{cmd}'; known stages: {', '.join(STAGES)} (and 'bench')",
               file=sys.stderr)
         return 2
+    if STAGES[cmd].one_core:
+        from yodo.cores import pin_one_core
+
+        pin_one_core()
     from yodo.hydra_app import run_stage
 
     return run_stage(STAGES[cmd], rest)

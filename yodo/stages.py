@@ -18,6 +18,8 @@ class Stage:
     schema: str  # "module:DataclassName", registered as <config_name>_schema
     run: str  # "module:function" taking the validated dataclass config
     validate: str  # "module:function" raising ConfigError
+    # Pinned to one core before anything loads Open3D (yodo.cores): the same results every run.
+    one_core: bool = False
 
 
 STAGES: dict[str, Stage] = {
@@ -46,7 +48,7 @@ STAGES: dict[str, Stage] = {
               "yodo.sim.demonstrator.record:validate"),
         Stage("parse-demo", "a demo video -> receptacle-frame trajectory: keypose, sub-goals, attention anchors (parsed.npz, parse.png)",
               "parse_demo", "yodo.demo.parse:ParseDemoConfig", "yodo.demo.parse:run_stage",
-              "yodo.demo.parse:validate"),
+              "yodo.demo.parse:validate", one_core=True),
         Stage("score-demo", "a parse against the demo's ground truth (parse_metrics.json; scoring only)",
               "score_demo", "yodo.sim.demonstrator.score:ScoreDemoConfig", "yodo.sim.demonstrator.score:run_stage",
               "yodo.sim.demonstrator.score:validate"),

@@ -92,3 +92,18 @@ def test_a_test_instance_as_demo_object_is_refused(gear_demo_dir, gear_nunocs_di
     video.save(tmp_path / "video.npz")
     with pytest.raises(YodoError, match="test instance"):
         parse(_cfg(tmp_path, gear_nunocs_dir, assets_dir))
+
+
+def test_the_same_video_parses_the_same_every_time(gear_demo_dir, gear_nunocs_dir, assets_dir,
+                                                    tmp_path):
+    from tests.conftest import run_yodo
+
+    arrays = []
+    for k in range(2):
+        demo = _copy(gear_demo_dir, tmp_path / f"run{k}")
+        r = run_yodo("parse-demo", f"demo_dir={demo}", f"nunocs_dir={gear_nunocs_dir}",
+                     f"assets_dir={assets_dir}")
+        assert r.returncode == 0, r.stderr[-2000:]
+        with np.load(demo / "parsed.npz") as z:
+            arrays.append({k: z[k] for k in z.files})
+    assert all(np.array_equal(arrays[0][k], arrays[1][k]) for k in arrays[0])

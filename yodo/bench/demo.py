@@ -11,7 +11,6 @@ Args: assets=DIR (default: built into a temp dir), nunocs=DIR holding <category>
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +26,9 @@ DEMOS = (("gear_insertion", "human_naive"), ("gear_insertion", "human_pivot"),
 
 
 def run(args: list[str]) -> dict:
+    from yodo.cores import pin_one_core
+
+    pin_one_core(0)  # before Open3D loads (yodo.cores)
     import torch
 
     from yodo.demo.parse import ParseDemoConfig, parse as parse_demo
@@ -39,7 +41,6 @@ def run(args: list[str]) -> dict:
     if not demos:
         raise ConfigError("only", f"no demo {opts['only']!r}; known: "
                           f"{', '.join('/'.join(d) for d in DEMOS)}")
-    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     torch.set_num_threads(1)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -209,18 +209,15 @@ def _progress(results, total: int) -> list:
     return out
 
 
-def _pinned(cores: list[int], counter) -> None:
-    """Pool initializer: each worker on a core of its own. One core is also what makes a
-    track the same on every run: some of Open3D's threads ignore OMP_NUM_THREADS, and their
-    summation order moved poses by 1e-16 m, which a few hundred frames later decided a fit."""
-    import cv2
+def _pinned(counter) -> None:
+    """Pool initializer: each worker on a core of its own (`yodo.cores`: that is also what
+    makes a track the same on every run)."""
+    from yodo.cores import pin_one_core
 
     with counter.get_lock():
         k = counter.value
         counter.value += 1
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {cores[k % len(cores)]})
-    cv2.setNumThreads(1)
+    pin_one_core(k)
 
 
 def run(args: list[str]) -> dict:
@@ -243,7 +240,7 @@ def run(args: list[str]) -> dict:
         else:
             ctx = mp.get_context("spawn")  # SAPIEN and torch do not survive a fork
             with ctx.Pool(workers, initializer=_pinned,
-                          initargs=(cores, ctx.Value("i", 0))) as pool:
+                          initargs=(ctx.Value("i", 0),)) as pool:
                 out = _progress(pool.imap(_one_episode, jobs, chunksize=1), len(jobs))
     rows = [o[0] for o in out]
     err = np.concatenate([o[1] for o in out])

@@ -399,7 +399,7 @@ def _tray_half_turn(world_T_rec: np.ndarray, world_T_obj_end: np.ndarray,
 
 
 def run_stage(cfg: ParseDemoConfig) -> None:
-    s = parse(cfg)
+    s = parse(cfg)  # `yodo parse-demo` runs on one core (Stage.one_core): the same parse every run
     print(f"parse-demo: {s['task']} {s['strategy']}: {s['frames']} frames tracked at "
           f"{s['frames_per_s']:.0f} frames/s, keypose at frame {s['keypose_frame']}, "
           f"{s['n_subgoals']} sub-goals -> {cfg.demo_dir}")
