@@ -39,7 +39,8 @@ import trimesh
 from omegaconf import MISSING
 
 from yodo.demo.attention import anchors
-from yodo.demo.trajectory import ReceptacleDistance, discretise, keypose_index
+from yodo.demo.trajectory import (ReceptacleDistance, discretise, keypose_index,
+                                  rotation_distance_deg)
 from yodo.demo.video import DemoVideo
 from yodo.errors import ArtifactError, YodoError, require
 from yodo.io import atomic_write_json, read_json, write_npz
@@ -243,11 +244,12 @@ def refine(points_world: np.ndarray, world_T_guess: np.ndarray, models: SceneMod
 
 
 def refine_track(video: DemoVideo, poses: np.ndarray, pixels: list, fit: ModelFit,
-                 cfg: RefineConfig) -> tuple[np.ndarray, np.ndarray]:
+                 cfg: RefineConfig, *, symmetric_axis: bool) -> tuple[np.ndarray, np.ndarray]:
     """Each tracked pose refined on the demo object's CAD model, from the points the tracker
     took for the object in that frame: the model-free track keeps its errors (a view it never
-    saw, a hand over it), a model does not. A fit that moves the pose further than
-    ``track_max_correction_*`` or explains too few of the points is not taken.
+    saw, a hand over it), a model does not. The fit is taken when it explains at least
+    ``track_min_fitness`` of the points and moves the pose by no more than
+    ``track_max_correction_*`` (a spin about a symmetry axis is none).
     Returns (poses, whether each frame was refined)."""
     out, taken = poses.copy(), np.zeros(len(poses), bool)
     cam = np.asarray(video.world_T_camera, np.float64)
@@ -260,7 +262,8 @@ def refine_track(video: DemoVideo, poses: np.ndarray, pixels: list, fit: ModelFi
         T, res = fit(o3d_cloud(transform(cam, pts)), invert(poses[i]), cfg.track_icp_distances_m)
         world_T = invert(T)
         moved = np.linalg.norm(world_T[:3, 3] - poses[i][:3, 3])
-        turned = np.degrees(np.arccos(np.clip((np.trace(world_T[:3, :3].T @ poses[i][:3, :3]) - 1) / 2, -1, 1)))
+        # A spin about the axis of a solid of revolution is free to ICP and no correction.
+        turned = rotation_distance_deg(world_T[:3, :3], poses[i][:3, :3], symmetric_axis)
         if (res.fitness >= cfg.track_min_fitness and moved <= cfg.track_max_correction_m
                 and turned <= cfg.track_max_correction_deg):
             out[i], taken[i] = world_T, True
@@ -339,7 +342,8 @@ def parse(cfg: ParseDemoConfig) -> dict:
     refined = np.zeros(len(video), bool)
     if cfg.refine.track:
         t = time.perf_counter()
-        world_T_objs, refined = refine_track(video, world_T_objs, pixels, fit, cfg.refine)
+        world_T_objs, refined = refine_track(video, world_T_objs, pixels, fit, cfg.refine,
+                                             symmetric_axis=models.symmetric_axis)
         timings["refine_ms_per_frame"] = (time.perf_counter() - t) * 1e3 / len(video)
     if meta["receptacle_kind"] == "battery_tray":
         world_T_rec = _tray_half_turn(world_T_rec, world_T_objs[-1], models)
