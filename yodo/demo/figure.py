@@ -43,10 +43,13 @@ def parse_figure(video, parsed: dict, models, n_frames: int = 4) -> bytes:
     anchor_obj = parsed["anchors_nunocs"] * parsed["extents"] + models.bounds[0]
     anchor_rec = np.einsum("nij,nj->ni", parsed["subgoals_object"][:, :3, :3], anchor_obj) + \
         parsed["subgoals_object"][:, :3, 3]
-    rec = models.receptacle_mesh.vertices
+    import trimesh
+
+    rec = np.asarray(trimesh.sample.sample_surface(models.receptacle_mesh, 3000, seed=0)[0])
     for j, (a, b, name) in enumerate(((0, 2, "x-z"), (1, 2, "y-z"), (0, 1, "x-y"))):
         ax = fig.add_subplot(2, 3, 4 + j)
-        ax.scatter(rec[:, a] * 1e3, rec[:, b] * 1e3, s=1, c="0.7", label="receptacle")
+        ax.scatter(rec[:, a] * 1e3, rec[:, b] * 1e3, s=0.5, c="0.75", label="receptacle",
+                   linewidths=0)
         ax.plot(traj[:, a, 3] * 1e3, traj[:, b, 3] * 1e3, "-", c="tab:blue", lw=0.8,
                 label="tracked (box centre)")
         ax.plot(sub[:, a, 3] * 1e3, sub[:, b, 3] * 1e3, ".", c="tab:blue", ms=3, label="sub-goals")
@@ -56,12 +59,12 @@ def parse_figure(video, parsed: dict, models, n_frames: int = 4) -> bytes:
         ax.set_xlabel(f"{'xyz'[a]} (mm)")
         ax.set_ylabel(f"{'xyz'[b]} (mm)")
         ax.set_title(f"receptacle frame, {name}", fontsize=8)
-        if j == 0:
-            ax.legend(fontsize=6, loc="upper right")
+        if j == 2:
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), markerscale=3)
     meta = video.meta
     fig.suptitle(f"{meta['task']} / {meta['strategy']}: {meta['object']}, keypose at frame "
                  f"{key}, {len(sub)} sub-goals", fontsize=10)
-    fig.subplots_adjust(left=0.04, right=0.98, top=0.9, bottom=0.08, wspace=0.35, hspace=0.3)
+    fig.subplots_adjust(left=0.04, right=0.9, top=0.9, bottom=0.08, wspace=0.35, hspace=0.3)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     plt.close(fig)
