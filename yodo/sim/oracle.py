@@ -141,7 +141,7 @@ class Oracle:
         """(waypoints, keypose TCP, its joints) of the first goal orientation whose keypose and
         insertion path are reachable.
 
-        The goal is symmetric (yaw about the object's axis; a standing battery on either end):
+        The goal is symmetric (yaw about the object's axis):
         candidates are tried nearest the hand's current orientation first.
         """
         world_T_rec = self.env.receptacle_pose
@@ -349,10 +349,9 @@ class Oracle:
             # fingertip onto a rim as the cell is levelled in.
             tcp_z = tcp_T_obj[:3, :3].T[:, 2]  # in the object's frame
             return [lying @ _rot("z", -np.arctan2(tcp_z[1], tcp_z[0]))]
-        ups = [_rot("z", a) for a in yaws]
-        if env.task_name == "battery_standing":  # either end down
-            return [R for up in ups for R in (up, up @ _rot("x", np.pi))]
-        return ups
+        # Upright: a gear either face down (it is flip-symmetric where it matters), a cell on its
+        # negative end (the standing check fails one on its nub: "reversed").
+        return [_rot("z", a) for a in yaws]
 
     def insertion_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
         """Object poses in the receptacle frame: keypose, approach, then through contact."""

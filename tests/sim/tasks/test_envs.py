@@ -113,6 +113,17 @@ def test_battery_standing_succeeds_and_a_toppled_one_fails(make_env):
     assert env.verdict() == (False, "dropped")
 
 
+def test_a_cell_standing_on_its_nub_is_reversed(make_env):
+    env = make_env("YODO-BatteryStanding-v1")
+    env.reset(seed=0, options=dict(instance="battery4"))
+    top = env.episode.receptacle["params"]["height_mm"] * MM
+    length = env.episode.instance["extents_m"][2]
+    flipped = np.diag([1.0, -1.0, -1.0])  # negative end up
+    place(env, yaw_pose(0, 0, top + length + 2e-4, 0.0, flipped))
+    env.hold(1.0)
+    assert env.verdict() == (False, "reversed")
+
+
 def seat_battery(env) -> np.ndarray:
     """The battery lying in the tray with its flat end pressing the spring to its seated length."""
     tray, spring = env.episode.receptacle["params"], env.spring
@@ -138,6 +149,18 @@ def test_battery_in_the_receptacle_succeeds_unless_the_spring_is_bent_sideways(m
     bent = _along_spring(env, env.spring["seated_length_m"], lateral=2.5 * MM)
     env.spring_plate.pose = to_sapien_pose(env.receptacle_pose @ bent)
     assert env.verdict() == (False, "spring_sideways")
+
+
+def test_a_cell_with_its_nub_at_the_spring_is_reversed(make_env):
+    env = make_env("YODO-BatteryAssembly-v1")
+    env.reset(seed=0, options=dict(instance="battery5"))
+    T = seat_battery(env)
+    length = env.episode.instance["extents_m"][2]
+    T[:3, :3] = T[:3, :3] @ np.diag([-1.0, 1.0, -1.0])  # axis along -x: the nub end at the spring
+    T[0, 3] += length
+    place(env, T)
+    env.hold(0.5)
+    assert env.verdict() == (False, "reversed")
 
 
 def test_a_cell_lying_on_the_walls_is_outside(make_env):

@@ -44,9 +44,9 @@ from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_
                            add_table, cell_physics)
 
 COLLISION_CHECK_PERIOD_S = 0.1
-FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "spring_sideways",
-                   "spring_not_compressed", "outside", "not_released", "planning_failed",
-                   "timeout")
+FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
+                   "spring_sideways", "spring_not_compressed", "outside", "not_released",
+                   "planning_failed", "timeout")
 
 
 @dataclass

@@ -8,7 +8,8 @@ squeezes the spring sideways and the plate shows it.
 
 Success, after release and settling: the whole cell lies inside the receptacle (axis within 10
 degrees of the receptacle's long axis, every bounding-box corner within the inner walls and
-above the floor, resting on the floor), the spring is compressed along its axis by at least ``MIN_COMPRESSION_M``,
+above the floor, resting on the floor), its negative end at the spring (the other way round it
+is "reversed"), the spring is compressed along its axis by at least ``MIN_COMPRESSION_M``,
 and the plate is neither displaced sideways by more than ``SPRING_LATERAL_LIMIT_M`` nor tilted
 more than ``SPRING_TILT_LIMIT_DEG``.
 """
@@ -77,6 +78,10 @@ def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: di
               and centre[2] <= floor + r + 2e-3)
     if not inside:
         return False, "outside"
+    # The spring is at the tray's -x end and takes the negative end: the cell's axis (negative
+    # end to nub) must run towards +x.
+    if tray_T_battery[0, 2] < 0:
+        return False, "reversed"
     if spring["lateral_m"] > SPRING_LATERAL_LIMIT_M or spring["tilt_deg"] > SPRING_TILT_LIMIT_DEG:
         return False, "spring_sideways"
     if spring["compression_m"] < MIN_COMPRESSION_M:

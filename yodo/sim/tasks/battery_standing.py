@@ -1,8 +1,10 @@
 """YODO-BatteryStanding-v1: stand a battery upright on a small cylindrical platform (Sec. V-C).
 
 The battery starts on its side on the table. Success, after release and settling: the cell's
-axis is within 10 degrees of vertical (either end down), its lowest point rests on the
-platform's top face, and its axis passes over the platform's top disc.
+axis is within 10 degrees of vertical, its lowest point rests on the platform's top face, its
+axis passes over the platform's top disc, and it stands on its negative end (on its nub it is
+"reversed": in any holder a cell's negative end goes down, and the paper's demonstration
+stands it so).
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ def battery_standing_verdict(platform_T_battery: np.ndarray, battery: dict,
     if tilt > TILT_LIMIT_DEG:
         return False, "tilted"
     if over and abs(lowest - top) <= ON_TOP_TOLERANCE_M:
+        # Standing on its positive end (the nub): in any holder a cell's negative end goes down.
+        if platform_T_battery[2, 2] < 0:
+            return False, "reversed"
         return True, ""
     return False, "dropped"
 
