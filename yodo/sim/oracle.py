@@ -50,8 +50,11 @@ def _rot(axis: str, angle: float) -> np.ndarray:
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
 STANDING_TILT = np.radians(45.0)
 # Where neither 45 degree grasp can be reached: a cell whose axis points at a wall beside it
-# puts the wrist into the wall, and the other tilt out of reach.
-STANDING_TILT_FALLBACK = np.radians(30.0)
+# puts the wrist into the wall, and the other tilt out of reach. A cell goes down on its
+# negative end, so which way the hand turns it is fixed: one whose negative end points away
+# from the base needs the hand leaning away from the base at the grasp, reachable only nearly
+# upright (it ends nearly level above the platform).
+STANDING_TILT_FALLBACKS = np.radians([30.0, 20.0, 10.0])
 # A tray near the base whose spring end faces the base: the cell goes in tilted nub end up, which
 # leans the wrist towards the base and folds the elbow past its limit. A grasp tilted about the
 # closing axis leans the wrist back out (it ends levelled as it began, so the fingertips still
@@ -293,8 +296,8 @@ class Oracle:
         grasp that means a horizontal gripper, whose wrist then hits the table; so the standing
         task grasps with the gripper tilted by ``STANDING_TILT`` about its closing axis (the
         pads stay on the cell's sides) and ends tilted the other way. Last come the grasps
-        tilted by ``STANDING_TILT_FALLBACK``: the wrist stays nearer above the cell, and the hand
-        ends tilted further the other way. For the tray, grasps tilted by
+        tilted by ``STANDING_TILT_FALLBACKS``: the wrist stays nearer above the cell, and the
+        hand ends tilted further the other way. For the tray, grasps tilted by
         ``TRAY_TILT_FALLBACK`` follow the upright one.
         """
         inst = self.env.episode.instance
@@ -313,17 +316,21 @@ class Oracle:
             axis = world_T_obj[:3, 2]
             yaw = float(np.arctan2(axis[1], axis[0]))  # fingers close across the cell's axis
         if self.env.task_name == "battery_standing":
-            tilts = [STANDING_TILT, -STANDING_TILT, STANDING_TILT_FALLBACK, -STANDING_TILT_FALLBACK]
+            tilts = [STANDING_TILT, -STANDING_TILT]
+            tilts += [s * t for t in STANDING_TILT_FALLBACKS for s in (1, -1)]
         elif self.env.task_name == "battery_assembly":
             tilts = [0.0, TRAY_TILT_FALLBACK, -TRAY_TILT_FALLBACK]
         else:
             tilts = [0.0]
+        # The fingers are symmetric: the same grasp with the wrist turned by a half turn about
+        # the approach is another arm configuration (a cell beside the wall needs it).
+        yaws = [yaw, yaw + np.pi] if self.env.task_name == "battery_standing" else [yaw]
         out = []
-        for tilt in tilts:
+        for tilt, hand_yaw in ((t, y) for t in tilts for y in yaws):
             # Lowest fingertip corner above the table by 1.5 mm.
             reach = (self.spec.pad_height_m / 2 * np.cos(tilt)
                      + self.spec.finger_size_m[0] / 2 * abs(np.sin(tilt)))
-            R = _rot("z", yaw) @ TOOL_DOWN @ _rot("y", tilt)
+            R = _rot("z", hand_yaw) @ TOOL_DOWN @ _rot("y", tilt)
             height = max(centre[2], reach + 1.5 * MM)
             if self.env.task_name == "battery_assembly":
                 # Once the cell lies in the tray the fingertips clear its walls by as much as
