@@ -341,3 +341,23 @@ def test_the_tasks_cell_config_reaches_the_robot(make_env):
         env = make_env(env_id)
         env.reset(seed=0)
         assert finger_stiffness(env) == pytest.approx(stiffness), env_id
+
+
+def test_ground_truth_raises_inside_a_policy_step(make_env):
+    from yodo.sim.tasks.base import GroundTruthError
+
+    env = make_env("YODO-BatteryAssembly-v1")
+    env.reset(seed=0)
+    truth = env.object_pose  # the harness may read it
+    with env.policy_step():
+        obs = env.observe()  # what a policy may see
+        env.command(obs.arm_qpos, env.agent.spec.half_stroke_m)
+        with pytest.raises(GroundTruthError, match="object_pose"):
+            env.object_pose
+        for read in (env.object_mesh, env.planning_obstacles, env.spring_state, env.verdict):
+            with pytest.raises(GroundTruthError):
+                read()
+        with pytest.raises(GroundTruthError):
+            env.receptacle_pose
+        assert env.background_depth().shape == obs.frame.depth.shape  # an observation
+    assert np.allclose(env.object_pose, truth, atol=1e-3)  # after the step, the harness reads it

@@ -22,6 +22,8 @@ the spring's state) is read through this module and ``yodo.sim``; policies get
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,6 +46,22 @@ from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_
                            add_table, cell_physics)
 
 COLLISION_CHECK_PERIOD_S = 0.1
+
+
+class GroundTruthError(YodoError):
+    """A policy read simulator ground truth while its step ran (yodo.boundary, at run time)."""
+
+
+def ground_truth(accessor):
+    """Mark an env accessor as ground truth: it raises inside ``policy_step()``."""
+    @functools.wraps(accessor)
+    def guarded(self, *args, **kwargs):
+        if self._policy_depth:
+            raise GroundTruthError(f"a policy step read the env's {accessor.__name__} (ground "
+                                   f"truth); policies get observe()'s Observation")
+        with self._harness():
+            return accessor(self, *args, **kwargs)
+    return guarded
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
                    "spring_sideways", "spring_not_compressed", "outside", "not_released",
                    "planning_failed", "timeout")
@@ -123,6 +141,7 @@ class YodoTaskEnv(BaseEnv):
         # hand, yodo.sim.demonstrator): name -> (mesh in its own frame, () -> world_T_mesh).
         # Cleared at every reset; register them before the episode's first observe().
         self.extra_visuals: dict = {}
+        self._policy_depth = 0  # > 0 while a policy step runs: ground truth raises
         kwargs.setdefault("obs_mode", "none")
         kwargs.setdefault("reward_mode", "sparse")
         kwargs.setdefault("sim_backend", "physx_cpu")
@@ -219,6 +238,7 @@ class YodoTaskEnv(BaseEnv):
     def elapsed_s(self) -> float:
         return float(self.elapsed_steps.item()) / self.task.cell.control_hz
 
+    @ground_truth
     def verdict(self) -> tuple[bool, str]:
         """(success, failure_reason or "") now: no collision so far, the object let go within
         the time budget, the task's check, and the gripper let go."""
@@ -293,14 +313,38 @@ class YodoTaskEnv(BaseEnv):
         (cx, cy), sz = self.task.obstacle_center_xy_m, self.task.obstacle_size_m[2]
         return add_static_box(scene, "obstacle", self.task.obstacle_size_m, (cx, cy, sz / 2))
 
+    @contextlib.contextmanager
+    def policy_step(self):
+        """While a policy decides (trial runners wrap each of its steps in this), the ground-
+        truth accessors (poses, meshes, planning obstacles, the spring, the verdict) raise
+        GroundTruthError. The env's own use of them (the camera, its checks, recorders
+        listening to its steps) goes on."""
+        self._policy_depth += 1
+        try:
+            yield
+        finally:
+            self._policy_depth -= 1
+
+    @contextlib.contextmanager
+    def _harness(self):
+        """The env's own use of ground truth, even inside a policy step."""
+        depth, self._policy_depth = self._policy_depth, 0
+        try:
+            yield
+        finally:
+            self._policy_depth = depth
+
     @property
+    @ground_truth
     def object_pose(self) -> np.ndarray:
         return sapien_pose_matrix(self.object_actor)
 
     @property
+    @ground_truth
     def receptacle_pose(self) -> np.ndarray:
         return sapien_pose_matrix(self.receptacle_actor)
 
+    @ground_truth
     def object_in_receptacle_frame(self) -> np.ndarray:
         return np.linalg.inv(self.receptacle_pose) @ self.object_pose
 
@@ -332,6 +376,10 @@ class YodoTaskEnv(BaseEnv):
         kinematics at the measured joints), the object and the extra visuals where they are
         now, or, away, out of every view (under the table); robot_away (default: away) for the
         robot's links."""
+        with self._harness():  # what the camera sees is the scene itself
+            return self._pose_camera(away, robot_away)
+
+    def _pose_camera(self, away: bool, robot_away: bool | None):
         if self._camera is None:
             self._camera = self._build_camera()
         camera, robot = self._camera
@@ -383,6 +431,7 @@ class YodoTaskEnv(BaseEnv):
                     return True
         return False
 
+    @ground_truth
     def planning_obstacles(self) -> list[dict]:
         """Ground-truth collision geometry of the cell (oracle only): table, receptacle, obstacle.
 
@@ -402,10 +451,12 @@ class YodoTaskEnv(BaseEnv):
                             size=np.array(self.task.obstacle_size_m)))
         return out
 
+    @ground_truth
     def object_hull_points(self) -> np.ndarray:
         """Vertices of the object's collision hull in its own frame (for exact extents)."""
         return hull_vertices(self._root, self.episode.instance)
 
+    @ground_truth
     def object_mesh(self) -> trimesh.Trimesh:
         """The object's render mesh in its own frame (ground truth: oracle and scoring only)."""
         path = self._root / self.episode.instance["mesh"]
@@ -447,8 +498,9 @@ class YodoTaskEnv(BaseEnv):
             step()
         self._after_control_step()
         self._elapsed_steps += 1
-        for listener in self.control_listeners:
-            listener()
+        with self._harness():  # recorders are the harness's, not the policy's
+            for listener in self.control_listeners:
+                listener()
 
     def hold(self, seconds: float, opening_half_m: float | None = None) -> None:
         """Keep the current arm targets for a while (settling after release)."""

@@ -21,7 +21,7 @@ import sapien
 from mani_skill.utils.registration import register_env
 
 from yodo.sim.camera import sapien_pose_matrix
-from yodo.sim.tasks.base import YodoTaskEnv, to_sapien_pose
+from yodo.sim.tasks.base import YodoTaskEnv, ground_truth, to_sapien_pose
 from yodo.sim.tasks.battery_standing import on_its_side
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
 
@@ -151,6 +151,7 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         drive.set_drive_target(target)
         self._spring_drive = drive
 
+    @ground_truth
     def spring_state(self) -> dict:
         tray_T_plate = np.linalg.inv(self.receptacle_pose) @ sapien_pose_matrix(self.spring_plate)
         return spring_state(tray_T_plate, self.spring)
