@@ -70,6 +70,9 @@ def test_smoke_dag_runs_end_to_end(workdir):
         assert (results / "nunocs" / category / "model.pt").stat().st_size > 0
         metrics = json.loads((results / "nunocs" / category / "metrics.json").read_text())
         assert metrics["n_test_views"] == 20
+        start = metrics["cell_start"]  # the method's own first look at cell scenes
+        assert start["views"] == 2 and {"rot_err_deg_median", "lateral_err_mm_median",
+                                         "flip_fraction"} <= set(start)
         assert not set(metrics["test_instances"]) & set(data["instances"])
         for key in ("rot_err_deg_median", "trans_err_mm_median", "scale_err_pct_median", "acc_5deg_5mm"):
             assert key in metrics

@@ -35,7 +35,7 @@ STAGES: dict[str, Stage] = {
               "train_nunocs", "yodo.nunocs.configuration_nunocs:TrainNunocsConfig", "yodo.nunocs.train:run_stage",
               "yodo.nunocs.configuration_nunocs:validate"),
         Stage("eval-nunocs", "NUNOCS 9D pose accuracy on held-out test instances in fresh scenes (metrics.json)",
-              "eval_nunocs", "yodo.nunocs.evaluate:EvalNunocsConfig", "yodo.nunocs.evaluate:run_stage",
+              "eval_nunocs", "yodo.nunocs.evaluate:EvalNunocsConfig", "yodo.sim.cell_start:run_eval_stage",
               "yodo.nunocs.evaluate:validate"),
         Stage("oracle", "privileged ORACLE episodes of one task setting (ground truth; proves the task solvable)",
               "oracle", "yodo.sim.oracle_stage:OracleStageConfig", "yodo.sim.oracle_stage:run_stage",

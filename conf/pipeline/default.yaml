@@ -9,6 +9,7 @@ assets:
 nunocs:
   samples: 8000        # synthetic training samples per category
   eval_samples: 400    # views of held-out test instances in fresh scenes
+  cell_start_views: 63    # cell scenes of the test instances through the method's first look (metrics.json cell_start)
 oracle:
   episodes: 20        # seeded episodes per setting of the privileged oracle (rule oracle)
   settings:

@@ -10,6 +10,7 @@ assets:
 nunocs:
   samples: 60        # synthetic training samples per category
   eval_samples: 20    # views of held-out test instances in fresh scenes
+  cell_start_views: 2    # cell scenes of the test instances through the method's first look (metrics.json cell_start)
 oracle:
   episodes: 1        # seeded episodes per setting of the privileged oracle (rule oracle)
   settings:

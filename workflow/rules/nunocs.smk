@@ -79,8 +79,9 @@ rule eval_nunocs:
         f"{RESULTS}/benchmarks/eval_nunocs/{{category}}.tsv"
     params:
         run_dir=lambda w: f"{RESULTS}/nunocs/{w.category}/.hydra_run_eval",
+        cell_start_views=config["nunocs"]["cell_start_views"],
     threads: 1
     shell:
         "yodo eval-nunocs category={wildcards.category} checkpoint={input.model} data_dir={input.data} "
-        "assets_dir={input.assets} "
+        "assets_dir={input.assets} cell_start_views={params.cell_start_views} "
         "out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"

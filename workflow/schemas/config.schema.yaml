@@ -46,7 +46,11 @@ properties:
         type: integer
         minimum: 1
         description: held-out test-instance views per category (rule datagen_eval)
-    required: [samples, eval_samples]
+      cell_start_views:
+        type: integer
+        minimum: 0
+        description: seeded cell scenes of the test instances seen through the method's first look (rule eval_nunocs, metrics.json cell_start)
+    required: [samples, eval_samples, cell_start_views]
   oracle:
     type: object
     additionalProperties: false

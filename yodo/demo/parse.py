@@ -45,8 +45,9 @@ from yodo.demo.video import DemoVideo
 from yodo.errors import ArtifactError, YodoError, require
 from yodo.io import atomic_write_json, read_json, write_npz
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
-from yodo.perception.cloud import PerceptionError, backproject, invert, o3d_cloud, transform
-from yodo.perception.segmentation import SegmentationConfig, segment_scene
+from yodo.perception.cloud import backproject, invert, o3d_cloud, transform
+from yodo.perception.segmentation import SegmentationConfig, object_on_table
+from yodo.policy.observe import robot_free
 
 log = logging.getLogger("yodo.parse_demo")
 reg = o3d.pipelines.registration
@@ -149,33 +150,14 @@ def load_models(assets_dir: str | Path, meta: dict) -> SceneModels:
                        trimesh.load(root / rec["mesh"], force="mesh"))
 
 
-def _robot_free(video: DemoVideo, i: int, masker):
-    """Frame i with the robot's own pixels (from its joints) taken out of the depth."""
-    frame = video.frame(i)
-    if masker is None:
-        return frame
-    K = frame.intrinsics
-    robot = masker.mask(frame, video.arm_q[i], float(video.opening_m[i]), (0, 0, K.width - 1, K.height - 1))
-    frame.depth = np.where(robot, 0.0, frame.depth).astype(np.float32)
-    return frame
-
-
 def first_segment(video: DemoVideo, models: SceneModels, cfg: ParseDemoConfig, masker=None):
-    """The demo object's cluster in frame 0."""
-    frame = _robot_free(video, 0, masker)
-    scene = segment_scene(frame, background_depth=video.background, cfg=cfg.segmentation)
-    size = float(np.linalg.norm(models.bounds[1] - models.bounds[0]))
-    height = float(np.max(models.bounds[1] - models.bounds[0]))
-    fits = []
-    for seg in scene.segments:
-        above = seg.points_world @ scene.plane[:3] + scene.plane[3]
-        spread = float(np.linalg.norm(np.ptp(seg.points_world, axis=0)))
-        if above.max() <= height + 0.005 and spread <= size + 0.01:
-            fits.append(seg)
-    if not fits:
-        raise PerceptionError(f"the first frame shows no object of the demo object's size on the "
-                              f"table ({len(scene.segments)} clusters, none fits {size * 1e3:.0f} mm)")
-    return frame, max(fits, key=lambda s: s.size), scene.plane
+    """The demo object's cluster in frame 0: what fits the demo object's model on the table."""
+    frame = robot_free(video.observation(0), masker) if masker is not None else video.frame(0)
+    size = np.ptp(models.bounds, axis=0)
+    seg = object_on_table(frame, background_depth=video.background, cfg=cfg.segmentation,
+                          max_size_m=float(np.linalg.norm(size)) + 0.01,
+                          max_height_m=float(size.max()) + 0.005)
+    return frame, seg
 
 
 def _starts(world_T_guess: np.ndarray, obj_T_box: np.ndarray, n_random: int,
@@ -323,7 +305,7 @@ def parse(cfg: ParseDemoConfig) -> dict:
                              margin_m=cfg.tracking.robot_margin_m)
 
     t = time.perf_counter()
-    frame0, seg, plane = first_segment(video, models, cfg, masker)
+    frame0, seg = first_segment(video, models, cfg, masker)
     pose9 = predict(nunocs, seg.points_camera)
     world_T_box = np.asarray(frame0.world_T_camera) @ pose9.camera_T_nunocs
     guess = world_T_box @ invert(models.obj_T_box)
@@ -333,7 +315,7 @@ def parse(cfg: ParseDemoConfig) -> dict:
 
     t = time.perf_counter()
     rec_est = estimate_receptacle_pose(frame0, models.receptacle_mesh, meta["receptacle_kind"],
-                                       plane=plane, segmentation=cfg.segmentation)
+                                       segmentation=cfg.segmentation)
     world_T_rec = rec_est.world_T_receptacle
     timings["receptacle_ms"] = (time.perf_counter() - t) * 1e3
 

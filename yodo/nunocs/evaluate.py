@@ -36,6 +36,9 @@ class EvalNunocsConfig:
     assets_dir: str = MISSING  # the assets manifest: which test instances are flip-symmetric
     out: str = MISSING  # metrics.json
     max_views: int = 0  # 0: all views in data_dir
+    # Seeded cell scenes of the test instances, seen through the method's own first look
+    # (metrics.json's cell_start, yodo.sim.cell_start); 0: none.
+    cell_start_views: int = 0
 
 
 def validate(cfg: EvalNunocsConfig) -> None:
@@ -43,6 +46,7 @@ def validate(cfg: EvalNunocsConfig) -> None:
 
     get(cfg.category.name)
     require(cfg.max_views >= 0, "max_views", f"must be >= 0, got {cfg.max_views}")
+    require(cfg.cell_start_views >= 0, "cell_start_views", f"must be >= 0, got {cfg.cell_start_views}")
 
 
 def z_axis_angle_deg(R_pred: np.ndarray, R_true: np.ndarray, flip_symmetric: bool = False) -> float:
@@ -70,7 +74,9 @@ def metrics(rot_deg, trans_mm, scale_pct) -> dict:
     }
 
 
-def evaluate(cfg: EvalNunocsConfig) -> dict:
+def evaluate(cfg: EvalNunocsConfig, cell_start=None) -> dict:
+    """The metrics, written to cfg.out; cell_start(model) -> dict adds metrics.json's
+    cell_start before anything is written."""
     from yodo.assets.symmetry import load_flips
     from yodo.nunocs.dataset import NunocsDataset
     from yodo.nunocs.infer import load_model, predict
@@ -125,12 +131,10 @@ def evaluate(cfg: EvalNunocsConfig) -> dict:
         "checkpoint": str(cfg.checkpoint),
         "data_dir": str(cfg.data_dir),
     })
+    if cell_start is not None:
+        out["cell_start"] = cell_start(model)
     atomic_write_json(cfg.out, out)
     log.info("%s: rot %.2f deg, trans %.2f mm, scale %.2f %% (medians), acc 5deg/5mm %.2f over %d views",
              cfg.category.name, out["rot_err_deg_median"], out["trans_err_mm_median"],
              out["scale_err_pct_median"], out["acc_5deg_5mm"], n)
     return out
-
-
-def run_stage(cfg: EvalNunocsConfig) -> None:
-    evaluate(cfg)

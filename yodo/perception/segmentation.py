@@ -218,3 +218,24 @@ def segment_object(frame: Frame, *, near_world=None, **kwargs) -> Segment:
     p = np.asarray(near_world, np.float64)
     return min(scene.segments,
                key=lambda s: float(np.min(np.linalg.norm(s.points_world - p, axis=1))))
+
+
+def object_on_table(frame: Frame, *, max_size_m: float, max_height_m: float,
+                    **kwargs) -> Segment:
+    """The object's segment in a frame of the cell, as a method finds it on its first frame: of
+    the clusters ``segment_scene`` leaves, the largest that could be the object, no more than
+    max_size_m across and no higher than max_height_m above the table (a hand or an arm in
+    view is larger, or higher). PerceptionError if none fits."""
+    scene = segment_scene(frame, **kwargs)
+    plane = scene.plane
+    fits = []
+    for seg in scene.segments:
+        spread = float(np.linalg.norm(np.ptp(seg.points_world, axis=0)))
+        above = seg.points_world @ plane[:3] + plane[3] if plane is not None else seg.points_world[:, 2]
+        if spread <= max_size_m and above.max() <= max_height_m:
+            fits.append(seg)
+    if not fits:
+        raise PerceptionError(f"the first frame shows no object on the table ({len(scene.segments)} "
+                              f"clusters, none within {max_size_m * 1e3:.0f} mm across and "
+                              f"{max_height_m * 1e3:.0f} mm high)")
+    return max(fits, key=lambda s: s.size)
