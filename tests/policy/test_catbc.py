@@ -1,0 +1,49 @@
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from yodo.policy.catbc import by_distance, choose_goal, symmetric_goals
+
+
+def _pose(rotvec, t=(0.0, 0.0, 0.0)):
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix()
+    T[:3, 3] = t
+    return T
+
+
+def test_symmetric_goals_keep_the_axis_and_the_place():
+    goal = _pose([0.2, -0.1, 0.7], (0.1, 0.2, 0.3))
+    spins = symmetric_goals(goal, step_deg=5.0)
+    assert len(spins) == 72 and np.allclose(spins[:, :3, 3], goal[:3, 3])
+    assert np.allclose(spins[:, :3, 2], goal[:3, 2])  # every one keeps the z axis
+    both = symmetric_goals(goal, step_deg=5.0, flip=True)
+    assert len(both) == 144 and np.allclose(both[72:, :3, 2], -goal[:3, 2])
+    assert np.allclose(spins[0], goal)
+
+
+def test_the_nearest_feasible_equivalent_is_chosen():
+    goal = np.eye(4)
+    goals = symmetric_goals(goal, step_deg=5.0)
+    current = _pose([0.0, 0.0, np.radians(31.0)])  # the hand is turned 31 deg about the axis
+    order = by_distance(goals, current)
+    assert list(order[:3]) == [6, 7, 5]  # 30 deg (1 away), 35 (4 away), 25 (6 away)
+    # The nearest two have no collision-free IK solution: the third nearest is taken.
+    blocked = {6, 7}
+    tried = []
+
+    def feasible(g):
+        k = int(round(np.degrees(np.arctan2(g[1, 0], g[0, 0])) / 5.0)) % 72
+        tried.append(k)
+        return None if k in blocked else f"q{k}"
+
+    i, answer = choose_goal(goals, current, feasible)
+    assert (i, answer) == (5, "q5") and tried == [6, 7, 5]
+    assert choose_goal(goals, current, lambda g: None) is None
+
+
+def test_an_impossible_step_is_refused():
+    from yodo.errors import YodoError
+
+    with pytest.raises(YodoError, match="symmetry step"):
+        symmetric_goals(np.eye(4), step_deg=0.0)

@@ -1,0 +1,50 @@
+"""Category-level behaviour cloning (paper Alg. 1), its pieces as they come in.
+
+A sub-goal is a pose of the object's category frame; an object symmetric about its axis (every
+instance here) reaches it in any of its symmetric equivalents (rotations about the frame's z in
+``step_deg`` steps, and the half turn about x where the instance is flip-symmetric). Among them,
+CatBC takes the first, nearest the current pose first, whose hand pose has a collision-free IK
+solution (the appendix's symmetry handling): nearest, so that the hand turns least; feasible, as
+the nearest one may put the wrist past a joint limit or into the cell.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from yodo.errors import YodoError
+
+
+def symmetric_goals(goal: np.ndarray, *, step_deg: float = 5.0, flip: bool = False) -> np.ndarray:
+    """(M, 4, 4) the equivalents of a category-frame goal pose under the object's symmetry."""
+    if not 0 < step_deg <= 360:
+        raise YodoError(f"symmetry step must be in (0, 360] degrees, got {step_deg}")
+    spins = Rotation.from_euler("z", np.arange(0.0, 360.0, step_deg)[:, None], degrees=True)
+    turns = [np.eye(3)] + ([np.diag([1.0, -1.0, -1.0])] if flip else [])
+    out = []
+    for T in turns:
+        for R in spins.as_matrix():
+            g = np.asarray(goal, np.float64).copy()
+            g[:3, :3] = g[:3, :3] @ R @ T
+            out.append(g)
+    return np.stack(out)
+
+
+def by_distance(goals: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """Indices of goals, nearest current's orientation first (ties by index)."""
+    rel = np.einsum("ji,njk->nik", current[:3, :3], goals[:, :3, :3])
+    angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0))
+    return np.argsort(np.round(angle, 9), kind="stable")
+
+
+def choose_goal(goals: np.ndarray, current: np.ndarray, feasible: Callable[[np.ndarray], object]):
+    """(index, feasible's answer) of the nearest goal for which feasible(goal) answers (a
+    collision-free IK solution of the hand there, say), or None if none does."""
+    for i in by_distance(goals, current):
+        answer = feasible(goals[i])
+        if answer is not None:
+            return int(i), answer
+    return None
