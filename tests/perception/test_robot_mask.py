@@ -7,7 +7,7 @@ import numpy as np
 from yodo.perception.robot_mask import RobotMasker
 from yodo.robot.kinematics import ArmModel
 from yodo.sim.cell import HOME_QPOS
-from yodo.sim.oracle import TOOL_DOWN
+from yodo.policy.grasp import TOOL_DOWN
 from yodo.sim.oracle_stage import make_env
 
 

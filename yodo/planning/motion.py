@@ -45,6 +45,11 @@ def pose(R: np.ndarray, p) -> np.ndarray:
     return T
 
 
+def rot(axis: str, angle: float) -> np.ndarray:
+    """The 3x3 rotation by angle (radians) about a named axis ("x", "y", "z")."""
+    return Rotation.from_euler(axis, angle).as_matrix()
+
+
 @dataclass
 class ArmMotion:
     """Joint-target motions of the arm at the control rate, from the commanded state ``q``."""

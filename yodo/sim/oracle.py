@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from yodo.planning.motion import ArmMotion, MotionFailure, pose
+from yodo.planning.motion import ArmMotion, MotionFailure, pose, rot
+from yodo.policy.grasp import grasp_poses
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle
 from yodo.robot.kinematics import ArmModel, IKConfig
@@ -43,23 +44,6 @@ class OracleConfig:
     seed: int = 0
 
 
-def _rot(axis: str, angle: float) -> np.ndarray:
-    return Rotation.from_euler(axis, angle).as_matrix()
-
-
-TOOL_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers closing along world y
-STANDING_TILT = np.radians(45.0)
-# Where neither 45 degree grasp can be reached: a cell whose axis points at a wall beside it
-# puts the wrist into the wall, and the other tilt out of reach. A cell goes down on its
-# negative end, so which way the hand turns it is fixed: one whose negative end points away
-# from the base needs the hand leaning away from the base at the grasp, reachable only nearly
-# upright (it ends nearly level above the platform).
-STANDING_TILT_FALLBACKS = np.radians([30.0, 20.0, 10.0])
-# A tray near the base whose spring end faces the base: the cell goes in tilted nub end up, which
-# leans the wrist towards the base and folds the elbow past its limit. A grasp tilted about the
-# closing axis leans the wrist back out (it ends levelled as it began, so the fingertips still
-# clear the rims: the grasp's height allows for the tilt).
-TRAY_TILT_FALLBACK = np.radians(10.0)
 LIMIT_ROOM_RAD = 0.15
 KEY_RESTARTS = 6
 
@@ -225,7 +209,10 @@ class Oracle:
         beside = CollisionChecker(self.arm, [o for o in checker.obstacles if o.name != "table"],
                                   margin_m=checker.margin_m)
         mesh = env.object_mesh().convex_hull  # all the checker keeps of it
-        for grasp in self.grasp_poses(env.object_pose):
+        inst = env.episode.instance
+        tray = env.episode.receptacle["params"] if env.task_name == "battery_assembly" else None
+        for grasp in grasp_poses(env.task_name, env.object_pose, inst["bounds_m"], self.spec,
+                                 tray=tray):
             pre = grasp.copy()
             pre[2, 3] += cfg.pregrasp_height_m
             expected = np.linalg.inv(grasp) @ env.object_pose
@@ -288,61 +275,6 @@ class Oracle:
         up[2, 3] += cfg.keypose_distance_m
         self.motion.move_line(up, cfg.speed_m_s)
 
-    def grasp_poses(self, world_T_obj: np.ndarray) -> list[np.ndarray]:
-        """Candidate world_T_tcp grasps: fingers across the object's middle (a gear's rim, a
-        battery's diameter), the TCP as low as the fingertips allow.
-
-        To stand a battery up, the hand must end with the cell's axis vertical. From a top-down
-        grasp that means a horizontal gripper, whose wrist then hits the table; so the standing
-        task grasps with the gripper tilted by ``STANDING_TILT`` about its closing axis (the
-        pads stay on the cell's sides) and ends tilted the other way. Last come the grasps
-        tilted by ``STANDING_TILT_FALLBACKS``: the wrist stays nearer above the cell, and the
-        hand ends tilted further the other way. For the tray, grasps tilted by
-        ``TRAY_TILT_FALLBACK`` follow the upright one.
-        """
-        inst = self.env.episode.instance
-        middle = np.mean(inst["bounds_m"], axis=0)
-        if self.env.task_name == "battery_assembly":
-            # Towards the nub end by more than half a finger width: with the nub end tilted up,
-            # the fingers then rise faster than their lower corners dip towards the walls. On a
-            # short cell, no further than keeps the pads on it: a cell held by its end pivots
-            # in the grip on the way.
-            middle[2] += min(self.spec.finger_size_m[0] / 2 + 2 * MM,
-                             (inst["extents_m"][2] - self.spec.finger_size_m[0]) / 2)
-        centre = world_T_obj[:3, :3] @ middle + world_T_obj[:3, 3]
-        if self.env.category == "gear":
-            yaw = 0.0
-        else:
-            axis = world_T_obj[:3, 2]
-            yaw = float(np.arctan2(axis[1], axis[0]))  # fingers close across the cell's axis
-        if self.env.task_name == "battery_standing":
-            tilts = [STANDING_TILT, -STANDING_TILT]
-            tilts += [s * t for t in STANDING_TILT_FALLBACKS for s in (1, -1)]
-        elif self.env.task_name == "battery_assembly":
-            tilts = [0.0, TRAY_TILT_FALLBACK, -TRAY_TILT_FALLBACK]
-        else:
-            tilts = [0.0]
-        # The fingers are symmetric: the same grasp with the wrist turned by a half turn about
-        # the approach is another arm configuration (a cell beside the wall needs it).
-        yaws = [yaw, yaw + np.pi] if self.env.task_name == "battery_standing" else [yaw]
-        out = []
-        for tilt, hand_yaw in ((t, y) for t in tilts for y in yaws):
-            # Lowest fingertip corner above the table by 1.5 mm.
-            reach = (self.spec.pad_height_m / 2 * np.cos(tilt)
-                     + self.spec.finger_size_m[0] / 2 * abs(np.sin(tilt)))
-            R = _rot("z", hand_yaw) @ TOOL_DOWN @ _rot("y", tilt)
-            height = max(centre[2], reach + 1.5 * MM)
-            if self.env.task_name == "battery_assembly":
-                # Once the cell lies in the tray the fingertips clear its walls by as much as
-                # still lets the pads reach the cell's equator (walls are 0.4 d, the axis 0.5 d).
-                tray = self.env.episode.receptacle["params"]
-                r = inst["extents_m"][0] / 2
-                wall = tray["wall_height_mm"] * MM
-                clear = float(np.clip(r - wall - 0.5 * MM, 0.5 * MM, 1.5 * MM))
-                height = centre[2] - r + wall + clear + reach
-            out.append(pose(R, [centre[0], centre[1], height]))
-        return out
-
     def goal_rotations(self, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
         """Final object orientations in the receptacle frame (its symmetric copies), for the
         object held in the hand as tcp_T_obj."""
@@ -355,10 +287,10 @@ class Oracle:
             # walls, and a hand rolled about the cell (a cell that turned in the grip) dips a
             # fingertip onto a rim as the cell is levelled in.
             tcp_z = tcp_T_obj[:3, :3].T[:, 2]  # in the object's frame
-            return [lying @ _rot("z", -np.arctan2(tcp_z[1], tcp_z[0]))]
+            return [lying @ rot("z", -np.arctan2(tcp_z[1], tcp_z[0]))]
         # Upright: a gear either face down (it is flip-symmetric where it matters), a cell on its
         # negative end (the standing check fails one on its nub: "reversed").
-        return [_rot("z", a) for a in yaws]
+        return [rot("z", a) for a in yaws]
 
     def insertion_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
         """Object poses in the receptacle frame: keypose, approach, then through contact."""
@@ -391,7 +323,7 @@ class Oracle:
         anchor_x = spring["anchor_m"][0]
 
         def at(theta: float, x_flat: float, lift: float = 0.0) -> np.ndarray:
-            Rt = _rot("y", -theta) @ R  # the nub end up by theta
+            Rt = rot("y", -theta) @ R  # the nub end up by theta
             return pose(Rt, [x_flat, 0.0, floor + r * np.cos(theta) + 0.5 * MM + lift])
 
         rim_above_axis = tray["wall_height_mm"] * MM - r

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from yodo.errors import YodoError
-from yodo.planning.motion import pose
+from yodo.planning.motion import pose, rot
 from yodo.sim.demonstrator.motion import HandPath
 
 MM = 1e-3
@@ -44,10 +44,6 @@ def check_strategy(task: str, strategy: str) -> None:
         what = "does not fit" if strategy in known else "is no strategy of"
         raise YodoError(f"{strategy!r} {what} {task}; its strategies: "
                         f"{', '.join(STRATEGIES[task])}")
-
-
-def _rot(axis: str, angle: float) -> np.ndarray:
-    return Rotation.from_euler(axis, angle).as_matrix()
 
 
 def _frame(x, z) -> np.ndarray:
@@ -96,10 +92,10 @@ def _goal_rotation(env, obj_T_grip: np.ndarray) -> np.ndarray:
     now = env.object_pose[:3, :3] @ obj_T_grip[:3, :3]
     if env.task_name == "battery_assembly":
         lying = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # negative end to the spring
-        options = [lying @ _rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
+        options = [lying @ rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
     else:
         # The oracle's goals also stand a cell on its nub; a person stands it on its negative end.
-        options = [_rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
+        options = [rot("z", a) for a in np.radians(np.arange(0, 360, 15))]
     to_camera = env.task.cell.world_T_camera[:3, 3] - world_T_rec[:3, 3]
     to_camera /= np.linalg.norm(to_camera)
 
