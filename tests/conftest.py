@@ -87,3 +87,18 @@ def gear_demo_dir(assets_dir, tmp_path_factory) -> Path:
     record(RecordDemoConfig(task="gear_insertion", strategy="human_naive", seed=0,
                             assets_dir=str(assets_dir), out_dir=str(out)))
     return out
+
+
+@pytest.fixture(scope="session")
+def gear_parsed_demo(gear_demo_dir, gear_nunocs_dir, assets_dir, tmp_path_factory) -> Path:
+    """The gear demo parsed (parsed.npz beside its video; about 10 s)."""
+    import shutil
+
+    from yodo.demo.parse import ParseDemoConfig, parse
+
+    out = tmp_path_factory.mktemp("parsed") / "gear_insertion" / "human_naive"
+    out.mkdir(parents=True)
+    shutil.copy(gear_demo_dir / "video.npz", out / "video.npz")
+    parse(ParseDemoConfig(demo_dir=str(out), nunocs_dir=str(gear_nunocs_dir),
+                          assets_dir=str(assets_dir)))
+    return out

@@ -1,0 +1,55 @@
+"""What the method knows before it moves (paper Fig. 2, left): from the first frame of a test
+scene and a parsed demo, the test object's start estimate, the receptacle's pose, the virtual
+target trajectory in the world, the task-relevant grasps and the planning world. Everything here
+comes from the Observation, the background frame, the CAD models of the receptacle, the NUNOCS
+model and the parsed demo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from yodo.observation import Observation
+from yodo.perception.receptacle_pose import estimate_receptacle_pose
+from yodo.policy.grasp import grasp_poses
+from yodo.policy.observe import ObserveConfig, StartEstimate, estimate_start, robot_free
+from yodo.policy.reprojection import DemoTrajectory, virtual_trajectory
+from yodo.policy.scene import perceive_obstacles
+
+
+@dataclass
+class FirstLook:
+    start: StartEstimate
+    world_T_receptacle: np.ndarray
+    targets: np.ndarray  # (K, 4, 4) world_T_box of the test object at each sub-goal
+    anchors_box: np.ndarray  # (K, 3) the test object's anchor points, its box frame
+    grasps: list  # world_T_tcp candidates, in the order to try them
+    obstacles: list  # the planning world, as planning_obstacles() gives it
+
+
+def box_points(start: StartEstimate) -> np.ndarray:
+    """The test object's observed points in its estimated box frame."""
+    p = start.pose
+    return (p.points - p.t) @ p.R
+
+
+def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nunocs_model,
+               demo: DemoTrajectory, receptacle_mesh: trimesh.Trimesh, receptacle_kind: str,
+               masker, spec, tray: dict | None = None, near_receptacle=None,
+               cfg: ObserveConfig | None = None) -> FirstLook:
+    cfg = cfg or ObserveConfig()
+    start = estimate_start(obs, background_depth, nunocs_model, masker, cfg)
+    targets_rec, anchors = virtual_trajectory(demo, box_points(start), start.pose.nunocs)
+    frame = robot_free(obs, masker)
+    rec = estimate_receptacle_pose(frame, receptacle_mesh, receptacle_kind,
+                                   near_world=near_receptacle,
+                                   segmentation=cfg.segmentation).world_T_receptacle
+    half = np.asarray(start.extents) / 2
+    grasps = grasp_poses(task, start.world_T_box, np.array([-half, half]), spec, tray=tray)
+    obstacles = perceive_obstacles(frame, receptacle_mesh=receptacle_mesh, world_T_receptacle=rec,
+                                   object_mask=start.segment.mask)
+    return FirstLook(start, rec, np.einsum("ij,njk->nik", rec, targets_rec), anchors, grasps,
+                     obstacles)
