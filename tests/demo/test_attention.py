@@ -27,9 +27,11 @@ def test_a_standing_cell_is_anchored_on_its_negative_end(built_assets):
     pts = np.asarray(trimesh.sample.sample_surface(mesh, 3000, seed=0)[0])
     T = np.eye(4)
     T[2, 3] = rec["params"]["height_mm"] * 1e-3 + 0.3e-3  # standing, negative end down
-    idx, omega = anchors(T[None], pts, ReceptacleDistance(platform))
-    p = pts[idx[0]]
+    dist = ReceptacleDistance(platform)
+    (p,), omega = anchors(T[None], pts, dist, mode="argmax")
     assert p[2] < 1e-4 and omega[0] < 1e-3  # on the flat end face (z = 0 of the cell)
+    (c,), _ = anchors(T[None], pts, dist)  # the contact's centroid: the end face's centre
+    assert np.linalg.norm(c) < 0.3e-3
 
 
 def test_a_seated_gear_is_anchored_on_its_bore(built_assets):
@@ -37,6 +39,9 @@ def test_a_seated_gear_is_anchored_on_its_bore(built_assets):
     pts = np.asarray(trimesh.sample.sample_surface(mesh, 4000, seed=0)[0])
     T = np.eye(4)
     T[2, 3] = rec["params"]["base_height_mm"] * 1e-3 + 1e-3  # down the shaft, 1 mm above its base
-    idx, _ = anchors(T[None], pts, ReceptacleDistance(shaft))
-    r = np.linalg.norm(pts[idx[0], :2]) * 1e3
-    assert abs(r - inst["params"]["bore_diameter_mm"] / 2) < 0.05
+    dist = ReceptacleDistance(shaft)
+    (p,), _ = anchors(T[None], pts, dist, mode="argmax")
+    assert abs(np.linalg.norm(p[:2]) * 1e3 - inst["params"]["bore_diameter_mm"] / 2) < 0.05
+    (c,), _ = anchors(T[None], pts, dist)  # the bore's ring: its centre, on the axis, inside
+    lo, hi = np.asarray(inst["bounds_m"])[:, 2]
+    assert np.linalg.norm(c[:2]) < 0.3e-3 and lo < c[2] < hi

@@ -44,8 +44,8 @@ def test_the_parse_runs_without_the_ground_truth_and_recovers_the_sub_goals(
     assert m["pos_err_mm_median"] <= 1.0 and m["rot_err_deg_median"] <= 1.0
     assert m["pos_err_mm_max"] <= 3.0 and m["rot_err_deg_max"] <= 3.0
     assert abs(m["keypose_distance_m"] - 0.05) <= 0.005
-    # The anchors of a gear going down its shaft lie about as near it as the true ones.
-    assert m["anchor_omega_gap_mm_median"] < 0.5
+    # The anchors (contact centroids) where the true poses put them, to a millimetre or two.
+    assert m["anchor_err_mm_median"] < 1.0 and m["anchor_err_mm_max"] < 3.0
     assert json.loads((demo / "parse_metrics.json").read_text()) == m
 
 

@@ -91,3 +91,10 @@ def test_bad_inputs_are_clear_errors():
         segment_scene(nan)
     with pytest.raises(ConfigError, match="dbscan_eps_m"):
         validate(SegmentationConfig(dbscan_eps_m=0.001))
+
+
+def test_points_that_form_no_cluster_are_all_noise():
+    from yodo.perception.segmentation import SegmentationConfig, cluster
+
+    far_apart = np.arange(5)[:, None] * np.array([[0.1, 0.0, 0.0]])  # 5 lone points
+    assert np.array_equal(cluster(far_apart, SegmentationConfig()), -np.ones(5, int))

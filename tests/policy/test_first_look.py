@@ -26,11 +26,12 @@ def test_the_first_look_plans_a_test_gear_down_its_shaft(assets_dir, gear_parsed
                               receptacle_kind=rec["kind"], masker=RobotMasker(None),
                               spec=GripperSpec())
         shaft = np.linalg.inv(env.receptacle_pose) @ look.targets[-1]
-        # The last sub-goal has the gear level and down the shaft. Where across it lands is
-        # the anchor's business: the demo's last anchor is a point of its rim on the base, and
-        # a gear of another size puts its own rim point there (measured, not asserted).
+        # The last sub-goal has the gear level, down the shaft and on its axis: the demo's
+        # last anchor, the centre of its lower face on the base, carried through the test
+        # gear's box (a point of the rim would put a gear of another size mm off the axis).
         top = (rec["params"]["base_height_mm"] + rec["params"]["shaft_length_mm"]) * 1e-3
         assert shaft[2, 3] < top and np.degrees(np.arccos(abs(shaft[2, 2]))) < 5.0
+        assert np.linalg.norm(shaft[:2, 3]) < 1.5e-3, shaft[:3, 3]
         assert np.allclose(look.world_T_receptacle[:3, 2], [0, 0, 1], atol=0.01)
         assert len(look.grasps) == 1 and [o["name"] for o in look.obstacles] == ["table", "receptacle"]
         assert len(look.targets) == len(demo.subgoals)

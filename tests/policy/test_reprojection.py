@@ -36,8 +36,9 @@ def test_the_demo_object_itself_gets_back_the_demo_sub_goals(built_assets):
     world_T_box[:3, 3] = (0.5, -0.2, 0.01)
     seen = box @ world_T_box[:3, :3].T + world_T_box[:3, 3]
     back = (seen - world_T_box[:3, 3]) @ world_T_box[:3, :3]
-    targets, _ = virtual_trajectory(demo, back, u)
-    assert np.allclose(targets, demo.subgoals, atol=1e-12)
+    for transfer in ("nearest", "box"):
+        targets, _ = virtual_trajectory(demo, back, u, transfer=transfer, test_extents=ext)
+        assert np.allclose(targets, demo.subgoals, atol=1e-12)
 
 
 def test_an_anchor_on_one_gears_bore_lands_on_anothers(built_assets):
@@ -69,3 +70,20 @@ def test_a_parsed_demo_of_another_task_is_refused(tmp_path):
         DemoTrajectory.load(tmp_path / "bad.npz")
     with pytest.raises(YodoError, match="missing parsed demo .*rule 'parse_demo'"):
         DemoTrajectory.load(tmp_path / "none.npz")
+
+
+def test_an_anchor_on_one_gears_axis_stays_on_anothers_through_the_box(built_assets):
+    """The contact centroid of a gear on its base (the centre of its lower face) carried to a
+    gear of another size lands on that gear's axis, on its lower face: no observed point needed."""
+    _, u_a, ext_a, _ = _shape(built_assets, "gear", "gear_train01")
+    box_b, u_b, ext_b, _ = _shape(built_assets, "gear", "gear3", seed=1)
+    demo = _demo(u_a, ext_a, [0])
+    demo.anchors_nunocs = np.array([[0.5, 0.5, 0.0]])
+    visible = u_b[:, 2] > 0.5  # the camera sees the upper half only
+    targets, anchor = virtual_trajectory(demo, box_b[visible], u_b[visible], transfer="box",
+                                         test_extents=ext_b)
+    assert np.allclose(anchor[0], [0, 0, -ext_b[2] / 2])
+    a_demo = demo.subgoals[0][:3, :3] @ demo.anchors_box[0] + demo.subgoals[0][:3, 3]
+    assert np.allclose(targets[0][:3, :3] @ anchor[0] + targets[0][:3, 3], a_demo)
+    with pytest.raises(Exception, match="needs the test object's box"):
+        virtual_trajectory(demo, box_b, u_b, transfer="box")

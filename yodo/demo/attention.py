@@ -1,9 +1,14 @@
 """The attention anchor of a sub-goal (paper Sec. IV-D).
 
 With Omega the receptacle's signed distance (positive outside) at the demo model's points posed
-at the sub-goal, Attn = 1 - softmax(Omega) and the anchor p* = argmax Attn: the object's point
-that the contact is about. It is stored in the demo object's NUNOCS coordinates, so that the
-policy can carry it to any instance of the category by their dense correspondence.
+at the sub-goal, Attn = 1 - softmax(Omega) and the paper's anchor p* = argmax Attn: the
+object's point that the contact is about (``mode="argmax"``). At a contact many points are
+about as near (a bore around its shaft, a face on a base), and the argmax is one of them: a
+gear resting on its base was anchored on a point of its rim, and a test gear of another size,
+its own rim point put there, landed 3-17 mm off its shaft. ``mode="centroid"`` (the default)
+takes the centroid of the contact instead, the points weighted by exp(-(Omega - min) / contact):
+the face's centre, on the axis (0.2-0.4 mm). Anchors are stored in the demo object's NUNOCS
+coordinates, so that the policy can carry them to any instance of the category.
 """
 
 from __future__ import annotations
@@ -20,13 +25,24 @@ def attention(omega: np.ndarray) -> np.ndarray:
     return 1.0 - e / e.sum()
 
 
-def anchors(rec_T_obj: np.ndarray, model_points: np.ndarray,
-            distance: ReceptacleDistance) -> tuple[np.ndarray, np.ndarray]:
-    """(indices into model_points of each pose's anchor, Omega there in metres)."""
-    idx, omega = [], []
+MODES = ("centroid", "argmax")
+
+
+def anchors(rec_T_obj: np.ndarray, model_points: np.ndarray, distance: ReceptacleDistance, *,
+            mode: str = "centroid", contact_m: float = 5e-4) -> tuple[np.ndarray, np.ndarray]:
+    """(each pose's anchor point (K, 3) in the object's frame, the contact's Omega (K,) in
+    metres: the nearest point's)."""
+    if mode not in MODES:
+        raise ValueError(f"anchor mode {mode!r}; known: {', '.join(MODES)}")
+    pts = np.asarray(model_points, np.float64)
+    out, omega = [], []
     for T in rec_T_obj:
-        om = distance(model_points @ T[:3, :3].T + T[:3, 3])
+        om = distance(pts @ T[:3, :3].T + T[:3, 3])
         k = int(np.argmax(attention(om)))
-        idx.append(k)
+        if mode == "argmax":
+            out.append(pts[k])
+        else:
+            w = np.exp(-(om - om[k]) / contact_m)
+            out.append(w @ pts / w.sum())
         omega.append(om[k])
-    return np.asarray(idx), np.asarray(omega)
+    return np.asarray(out), np.asarray(omega)

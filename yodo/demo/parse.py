@@ -77,6 +77,8 @@ class ParseDemoConfig:
     discretisation_mm: float = 2.0
     discretisation_deg: float = 2.0
     model_points: int = 2000  # the demo object's NUNOCS shape: points sampled on its CAD model
+    anchor: str = "centroid"  # centroid (of the contact) | argmax (the paper's): attention.py
+    anchor_contact_m: float = 5e-4  # the centroid's weights fall by e every this much farther
     seed: int = 0
     # The tracker's tolerance (1 mm + 0.1 %), not the datagen default's 3 mm + 0.5 %, which
     # takes most of a thin gear lying flat at the cell camera's range.
@@ -95,6 +97,10 @@ def validate(cfg: ParseDemoConfig) -> None:
     require(cfg.discretisation_mm > 0, "discretisation_mm", "must be > 0")
     require(cfg.discretisation_deg > 0, "discretisation_deg", "must be > 0")
     require(cfg.model_points >= 100, "model_points", "must be >= 100")
+    from yodo.demo.attention import MODES
+
+    require(cfg.anchor in MODES, "anchor", f"must be one of {', '.join(MODES)}, got {cfg.anchor!r}")
+    require(cfg.anchor_contact_m > 0, "anchor_contact_m", "must be > 0")
     require(cfg.refine.model_samples >= 100, "refine.model_samples", "must be >= 100")
     require(cfg.refine.random_starts >= 0, "refine.random_starts", "must be >= 0")
     require(cfg.refine.keep >= 1, "refine.keep", "must be >= 1")
@@ -340,7 +346,8 @@ def parse(cfg: ParseDemoConfig) -> dict:
     sub = discretise(rec_T_obj, key, step_mm=cfg.discretisation_mm,
                      step_deg=cfg.discretisation_deg, symmetric_axis=models.symmetric_axis,
                      origin=centre)
-    anchor_idx, anchor_omega = anchors(rec_T_obj[sub], pts, distance)
+    anchor_pts, anchor_omega = anchors(rec_T_obj[sub], pts, distance, mode=cfg.anchor,
+                                       contact_m=cfg.anchor_contact_m)
     timings["trajectory_ms"] = (time.perf_counter() - t) * 1e3
     timings["total_s"] = time.perf_counter() - t_all
 
@@ -349,7 +356,8 @@ def parse(cfg: ParseDemoConfig) -> dict:
         # The category frame (the NUNOCS box) of the demo object, in the receptacle frame.
         subgoals=rec_T_obj[sub] @ models.obj_T_box,
         subgoals_object=rec_T_obj[sub],
-        anchors_nunocs=models.nunocs(pts[anchor_idx]), anchor_omega_m=anchor_omega,
+        anchors_nunocs=models.nunocs(anchor_pts), anchor_omega_m=anchor_omega,
+        anchor_mode=np.array(cfg.anchor), anchor_contact_m=np.array(cfg.anchor_contact_m),
         shape_points=pts, shape_nunocs=models.nunocs(pts), extents=np.ptp(models.bounds, axis=0),
         obj_T_box=models.obj_T_box, trajectory=rec_T_obj, world_T_object=world_T_objs,
         world_T_receptacle=world_T_rec, confidence=confidence, t=video.t,

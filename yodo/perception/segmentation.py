@@ -147,7 +147,9 @@ def cluster(points: np.ndarray, cfg: SegmentationConfig) -> np.ndarray:
     full = np.full(len(points), -1, np.int64)
     hit = np.isfinite(dist)
     full[hit] = labels[nn[hit]]
-    counts = np.bincount(full[full >= 0]) if (full >= 0).any() else np.zeros(0, np.int64)
+    if not (full >= 0).any():  # all noise: no cluster at all
+        return full
+    counts = np.bincount(full[full >= 0])
     order = np.argsort(-counts, kind="stable")
     remap = np.full(len(counts), -1, np.int64)
     ok = counts[order] >= cfg.min_cluster_points

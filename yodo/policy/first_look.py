@@ -39,10 +39,11 @@ def box_points(start: StartEstimate) -> np.ndarray:
 def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nunocs_model,
                demo: DemoTrajectory, receptacle_mesh: trimesh.Trimesh, receptacle_kind: str,
                masker, spec, tray: dict | None = None, near_receptacle=None,
-               cfg: ObserveConfig | None = None) -> FirstLook:
+               transfer: str = "box", cfg: ObserveConfig | None = None) -> FirstLook:
     cfg = cfg or ObserveConfig()
     start = estimate_start(obs, background_depth, nunocs_model, masker, cfg)
-    targets_rec, anchors = virtual_trajectory(demo, box_points(start), start.pose.nunocs)
+    targets_rec, anchors = virtual_trajectory(demo, box_points(start), start.pose.nunocs,
+                                              transfer=transfer, test_extents=start.extents)
     frame = robot_free(obs, masker)
     rec = estimate_receptacle_pose(frame, receptacle_mesh, receptacle_kind,
                                    near_world=near_receptacle,

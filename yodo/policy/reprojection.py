@@ -62,15 +62,31 @@ def transfer_anchors(anchors_nunocs: np.ndarray, test_nunocs: np.ndarray) -> np.
     return cKDTree(np.asarray(test_nunocs, np.float64)).query(np.asarray(anchors_nunocs))[1]
 
 
+TRANSFERS = ("box", "nearest")
+
+
 def virtual_trajectory(demo: DemoTrajectory, test_points_box: np.ndarray,
-                       test_nunocs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                       test_nunocs: np.ndarray, *, transfer: str = "box",
+                       test_extents=None) -> tuple[np.ndarray, np.ndarray]:
     """(receptacle_T_box targets of the test object (K, 4, 4), its anchor points (K, 3)).
 
     test_points_box: the test object's points in its own estimated box frame (metres), and
-    test_nunocs their NUNOCS coordinates (from NUNOCS, or from the test object's box)."""
-    pts = np.asarray(test_points_box, np.float64)
-    idx = transfer_anchors(demo.anchors_nunocs, test_nunocs)
-    anchor_test = pts[idx]
+    test_nunocs their NUNOCS coordinates (from NUNOCS, or from the test object's box).
+    transfer: "nearest", the observed test point nearest each anchor in NUNOCS space (the
+    paper's dense correspondence), or "box" (the default), the point of the test object's box
+    with the anchor's NUNOCS coordinates (test_extents: the box): an anchor where the camera
+    sees nothing of the test object (a face on the table, a bore) has no observed point near it
+    in NUNOCS space, and the nearest one elsewhere (a gear's rim for its bore) moves the target
+    by their distance."""
+    if transfer == "nearest":
+        anchor_test = np.asarray(test_points_box, np.float64)[
+            transfer_anchors(demo.anchors_nunocs, test_nunocs)]
+    elif transfer == "box":
+        if test_extents is None:
+            raise YodoError("the box transfer needs the test object's box (test_extents)")
+        anchor_test = (np.asarray(demo.anchors_nunocs) - 0.5) * np.asarray(test_extents)
+    else:
+        raise YodoError(f"unknown anchor transfer {transfer!r}; known: {', '.join(TRANSFERS)}")
     R, t = demo.subgoals[:, :3, :3], demo.subgoals[:, :3, 3]
     anchor_rec = np.einsum("kij,kj->ki", R, demo.anchors_box) + t  # where the demo's anchor was
     out = demo.subgoals.copy()

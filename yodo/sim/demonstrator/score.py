@@ -74,6 +74,8 @@ def score(cfg: ScoreDemoConfig) -> dict:
     truth = read_npz(d / "ground_truth.npz", what="demo ground truth", produced_by="record_demo")
     meta = ast.literal_eval(str(parsed["meta"]))
     models = load_models(cfg.assets_dir, meta)
+    parse_cfg = dict(anchor=str(parsed["anchor_mode"]),
+                     anchor_contact_m=float(parsed["anchor_contact_m"]))
     sym = models.entry.get("symmetry", {})
     axis, flip = models.symmetric_axis, bool(sym.get("flip", False))
     true_rec = truth["receptacle_pose"]
@@ -93,16 +95,19 @@ def score(cfg: ScoreDemoConfig) -> dict:
     # Anchors as the points of contact they stand for, in the receptacle's frame: an object
     # symmetric about its axis has no angle of its own about it, so its anchor's coordinates
     # are only defined with the pose they go with.
-    true_idx, true_omega = anchors(true_traj[frames], pts, distance)
+    true_anchor, true_omega = anchors(true_traj[frames], pts, distance, mode=parse_cfg["anchor"],
+                                      contact_m=parse_cfg["anchor_contact_m"])
     parsed_anchor = parsed["anchors_nunocs"] * parsed["extents"] + models.bounds[0]
     at_parsed = np.einsum("nij,nj->ni", parsed_traj[frames, :3, :3], parsed_anchor) + \
         parsed_traj[frames, :3, 3]
-    at_true = np.einsum("nij,nj->ni", true_traj[frames, :3, :3], pts[true_idx]) + \
+    at_true = np.einsum("nij,nj->ni", true_traj[frames, :3, :3], true_anchor) + \
         true_traj[frames, :3, 3]
     anchor_mm = np.linalg.norm(at_parsed - at_true, axis=1) * 1e3
     # Where many points are about as near (a bore around its shaft), which one is the argmax
     # is arbitrary: how much farther from the receptacle the parsed anchor is says more.
-    gap_mm = (distance(at_parsed) - true_omega) * 1e3
+    gap_mm = None
+    if parse_cfg["anchor"] == "argmax":
+        gap_mm = (distance(at_parsed) - true_omega) * 1e3
     # A shaft or a platform has only a tilt; a tray's yaw counts (its half turn included).
     rec_pos, rec_rot = pose_errors(parsed["world_T_receptacle"][None],
                                    truth["receptacle_pose"][None], np.zeros(3),
@@ -114,8 +119,9 @@ def score(cfg: ScoreDemoConfig) -> dict:
         rot_err_deg_median=float(np.median(rot)), rot_err_deg_max=float(rot.max()),
         keypose_distance_m=key_dist, keypose_frame=key,
         anchor_err_mm_median=float(np.median(anchor_mm)), anchor_err_mm_max=float(anchor_mm.max()),
-        anchor_omega_gap_mm_median=float(np.median(gap_mm)),
-        anchor_omega_gap_mm_max=float(gap_mm.max()),
+        # An argmax anchor is one of the contact's points (None for a centroid, inside it).
+        anchor_omega_gap_mm_median=None if gap_mm is None else float(np.median(gap_mm)),
+        anchor_omega_gap_mm_max=None if gap_mm is None else float(gap_mm.max()),
         frames_lost=0,  # a parse that loses a frame fails instead of writing parsed.npz
         frames=int(len(true_traj)),
         trajectory_pos_err_mm_median=float(np.median(all_pos)),
