@@ -62,6 +62,11 @@ def decode_depth(code: np.ndarray) -> np.ndarray:
     return (code.astype(np.float32) * np.float32(DEPTH_STEP_M)).astype(np.float32)
 
 
+def stored_depth(depth) -> np.ndarray:
+    """Depth as the disk keeps it: a fresh recording then replays as a loaded one does."""
+    return decode_depth(encode_depth(depth))
+
+
 def write_npz(path: str | Path, **arrays) -> Path:
     """Compressed .npz, written atomically."""
     buf = io.BytesIO()

@@ -43,7 +43,7 @@ from yodo.demo.trajectory import (ReceptacleDistance, discretise, keypose_index,
                                   rotation_distance_deg)
 from yodo.demo.video import DemoVideo
 from yodo.errors import ArtifactError, YodoError, require
-from yodo.io import atomic_write_json, read_json, write_npz
+from yodo.io import atomic_write_bytes, atomic_write_json, read_json, write_npz
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
 from yodo.perception.cloud import backproject, invert, o3d_cloud, transform
 from yodo.perception.segmentation import SegmentationConfig, object_on_table
@@ -375,8 +375,6 @@ def parse(cfg: ParseDemoConfig) -> dict:
     png = parse_figure(video, arrays, models)
     write_npz(out / "parsed.npz", **arrays)
     atomic_write_json(out / "parsed.json", summary)
-    from yodo.io import atomic_write_bytes
-
     atomic_write_bytes(out / "parse.png", png)
     return summary
 

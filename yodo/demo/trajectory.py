@@ -15,15 +15,16 @@ import open3d as o3d
 import trimesh
 
 from yodo.errors import YodoError
+from yodo.perception.cloud import rotation_angle_deg, z_axis_angle_deg
 
 
-def rotation_distance_deg(Ra: np.ndarray, Rb: np.ndarray, symmetric_axis: bool) -> float:
-    """The angle between two orientations; with symmetric_axis, between their z axes only."""
+def rotation_distance_deg(Ra: np.ndarray, Rb: np.ndarray, symmetric_axis: bool,
+                          flip: bool = False) -> float:
+    """The angle between two orientations; with symmetric_axis, between their z axes only
+    (unsigned with flip)."""
     if symmetric_axis:
-        c = float(np.clip(Ra[:, 2] @ Rb[:, 2], -1.0, 1.0))
-    else:
-        c = float(np.clip((np.trace(Ra.T @ Rb) - 1.0) / 2.0, -1.0, 1.0))
-    return float(np.degrees(np.arccos(c)))
+        return z_axis_angle_deg(Ra, Rb, flip)
+    return rotation_angle_deg(Ra.T @ Rb)
 
 
 class ReceptacleDistance:

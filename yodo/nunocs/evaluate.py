@@ -24,6 +24,7 @@ from omegaconf import MISSING
 from yodo.assets.config import CategoryConfig
 from yodo.errors import YodoError, require
 from yodo.io import atomic_write_json, read_json
+from yodo.perception.cloud import z_axis_angle_deg
 
 log = logging.getLogger("yodo.nunocs.eval")
 
@@ -47,13 +48,6 @@ def validate(cfg: EvalNunocsConfig) -> None:
     get(cfg.category.name)
     require(cfg.max_views >= 0, "max_views", f"must be >= 0, got {cfg.max_views}")
     require(cfg.cell_start_views >= 0, "cell_start_views", f"must be >= 0, got {cfg.cell_start_views}")
-
-
-def z_axis_angle_deg(R_pred: np.ndarray, R_true: np.ndarray, flip_symmetric: bool = False) -> float:
-    """The rotation error modulo the rotations about z: the angle between the z axes, in [0, 180];
-    modulo a flip as well (unsigned axes, [0, 90]) for a flip-symmetric instance."""
-    c = float(np.clip(np.dot(R_pred[:, 2], R_true[:, 2]), -1.0, 1.0))
-    return float(np.degrees(np.arccos(abs(c) if flip_symmetric else c)))
 
 
 def metrics(rot_deg, trans_mm, scale_pct) -> dict:

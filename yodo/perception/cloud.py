@@ -81,6 +81,13 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def z_axis_angle_deg(R_pred: np.ndarray, R_true: np.ndarray, flip_symmetric: bool = False) -> float:
+    """The rotation error modulo the rotations about z: the angle between the z axes, in [0, 180];
+    modulo a flip as well (unsigned axes, [0, 90]) for a flip-symmetric instance."""
+    c = float(np.clip(np.dot(R_pred[:, 2], R_true[:, 2]), -1.0, 1.0))
+    return float(np.degrees(np.arccos(abs(c) if flip_symmetric else c)))
+
+
 def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """The rigid T (4x4) minimising sum |T src_i - dst_i|^2 (Umeyama without scale)."""
     _, R, t = umeyama(src, dst, with_scale=False)

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from yodo.errors import YodoError
+from yodo.perception.cloud import rotation_angle_deg
 
 
 def symmetric_goals(goal: np.ndarray, *, step_deg: float = 5.0, flip: bool = False) -> np.ndarray:
@@ -35,9 +36,8 @@ def symmetric_goals(goal: np.ndarray, *, step_deg: float = 5.0, flip: bool = Fal
 
 def by_distance(goals: np.ndarray, current: np.ndarray) -> np.ndarray:
     """Indices of goals, nearest current's orientation first (ties by index)."""
-    rel = np.einsum("ji,njk->nik", current[:3, :3], goals[:, :3, :3])
-    angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0))
-    return np.argsort(np.round(angle, 9), kind="stable")
+    angle = [rotation_angle_deg(current[:3, :3].T @ g[:3, :3]) for g in goals]
+    return np.argsort(np.round(angle, 7), kind="stable")
 
 
 def choose_goal(goals: np.ndarray, current: np.ndarray, feasible: Callable[[np.ndarray], object]):

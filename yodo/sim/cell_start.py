@@ -26,6 +26,7 @@ SCENES = {"gear": ("gear_insertion", {"clearance_mm": 0.5}), "battery": ("batter
 
 def cell_start_metrics(assets_root: str | Path, category: str, model, views: int,
                        seed: int = 0) -> dict:
+    from yodo.perception.cloud import z_axis_angle_deg
     from yodo.perception.robot_mask import RobotMasker
     from yodo.policy.observe import estimate_start
     from yodo.sim.oracle_stage import make_env
@@ -53,7 +54,7 @@ def cell_start_metrics(assets_root: str | Path, category: str, model, views: int
             c = float(np.clip(est.world_T_box[:3, 2] @ truth[:3, 2], -1.0, 1.0))
             d = (est.world_T_box[:3, 3] - truth[:3, 3]) * 1e3
             rows.append(dict(instance=name, flip_symmetric=flip,
-                             rot_err_deg=float(np.degrees(np.arccos(abs(c) if flip else c))),
+                             rot_err_deg=z_axis_angle_deg(est.world_T_box[:3, :3], truth[:3, :3], flip),
                              trans_err_mm=float(np.linalg.norm(d)),
                              lateral_err_mm=float(np.linalg.norm(d[:2])), turned_over=not flip and c < 0,
                              points=est.segment.size))

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from yodo.errors import ArtifactError
-from yodo.io import decode_depth as _depth_decode, encode_depth as _depth_code, write_npz
+from yodo.io import decode_depth as _depth_decode, encode_depth as _depth_code, stored_depth, write_npz
 from yodo.observation import Frame, Intrinsics, Observation
 
 PHASES = ("approach", "grasp", "transport", "last_inch")
@@ -127,10 +127,9 @@ class CameraSampler:
         return np.asarray([getattr(r, name) for r in self.rows])
 
     def images(self) -> tuple[np.ndarray, np.ndarray]:
-        """(gray, depth) stacks, depth as the disk keeps it, so that a fresh recording and a
-        loaded one replay the same."""
+        """(gray, depth) stacks, depth as the disk keeps it (``yodo.io.stored_depth``)."""
         return (np.stack([r.frame.gray for r in self.rows]),
-                _depth_decode(_depth_code(np.stack([r.frame.depth for r in self.rows]))))
+                stored_depth(np.stack([r.frame.depth for r in self.rows])))
 
 
 @dataclass
@@ -169,7 +168,7 @@ def record_oracle_episode(env, *, seed: int, options: dict, oracle_cfg=None) -> 
     return CellRecording(
         meta=meta, intrinsics=rows[0].frame.intrinsics,
         world_T_camera=np.asarray(rows[0].frame.world_T_camera, np.float64),
-        background=_depth_decode(_depth_code(background)), gray=gray, depth=depth,
+        background=stored_depth(background), gray=gray, depth=depth,
         t=sampler.column("t").astype(np.float64), arm_q=sampler.column("arm_q"),
         opening_m=sampler.column("opening_m").astype(np.float64),
         opening_cmd_m=sampler.column("opening_cmd_m").astype(np.float64),

@@ -27,7 +27,7 @@ from omegaconf import MISSING
 
 from yodo.demo.video import DemoVideo
 from yodo.errors import ConfigError, YodoError, require
-from yodo.io import atomic_write_json, write_npz
+from yodo.io import atomic_write_json, stored_depth, write_npz
 from yodo.sim.demonstrator.hand import DemoHand, HandConfig, hand_mesh
 from yodo.sim.demonstrator.motion import HumanMotionConfig, validate as validate_motion
 from yodo.sim.demonstrator.strategies import STRATEGIES, check_strategy, human_path
@@ -193,7 +193,7 @@ def _save(cfg, env, run: _Run, instance: str, seed: int, failures: list, wall_s:
     first = s.rows[0]
     video = DemoVideo(meta=meta, intrinsics=first.frame.intrinsics,
                       world_T_camera=np.asarray(first.frame.world_T_camera, np.float64),
-                      background=_as_disk(run.background), gray=gray,
+                      background=stored_depth(run.background), gray=gray,
                       depth=depth, t=s.column("t").astype(np.float64), **teleop)
     out = Path(cfg.out_dir)
     truth = dict(object_pose=s.column("object_pose"),
@@ -214,12 +214,6 @@ def _save(cfg, env, run: _Run, instance: str, seed: int, failures: list, wall_s:
     video.save(out / "video.npz")
     atomic_write_json(out / "record.json", summary)
     return summary
-
-
-def _as_disk(depth):
-    from yodo.io import decode_depth, encode_depth
-
-    return decode_depth(encode_depth(depth))
 
 
 def motion_stats(t: np.ndarray, hand: np.ndarray, segments) -> dict:

@@ -20,7 +20,7 @@ from omegaconf import MISSING
 
 from yodo.demo.attention import anchors
 from yodo.demo.parse import load_models
-from yodo.demo.trajectory import ReceptacleDistance
+from yodo.demo.trajectory import ReceptacleDistance, rotation_distance_deg
 from yodo.io import atomic_write_json, read_npz
 
 
@@ -43,12 +43,8 @@ def pose_errors(T_est: np.ndarray, T_true: np.ndarray, centre: np.ndarray, *, ax
     p_est = np.einsum("nij,j->ni", T_est[:, :3, :3], centre) + T_est[:, :3, 3]
     p_true = np.einsum("nij,j->ni", T_true[:, :3, :3], centre) + T_true[:, :3, 3]
     pos = np.linalg.norm(p_est - p_true, axis=1) * 1e3
-    if axis:
-        c = np.einsum("ni,ni->n", T_est[:, :3, 2], T_true[:, :3, 2])
-        rot = np.degrees(np.arccos(np.clip(np.abs(c) if flip else c, -1, 1)))
-    else:
-        rel = np.einsum("nji,njk->nik", T_est[:, :3, :3], T_true[:, :3, :3])
-        rot = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    rot = np.array([rotation_distance_deg(a[:3, :3], b[:3, :3], axis, flip)
+                    for a, b in zip(T_est, T_true)])
     return pos, rot
 
 

@@ -46,6 +46,9 @@ from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_
                            add_table, cell_physics)
 
 COLLISION_CHECK_PERIOD_S = 0.1
+FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
+                   "spring_sideways", "spring_not_compressed", "outside", "not_released",
+                   "planning_failed", "timeout")
 
 
 class GroundTruthError(YodoError):
@@ -62,9 +65,6 @@ def ground_truth(accessor):
         with self._harness():
             return accessor(self, *args, **kwargs)
     return guarded
-FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
-                   "spring_sideways", "spring_not_compressed", "outside", "not_released",
-                   "planning_failed", "timeout")
 
 
 @dataclass
@@ -377,25 +377,22 @@ class YodoTaskEnv(BaseEnv):
         now, or, away, out of every view (under the table); robot_away (default: away) for the
         robot's links."""
         with self._harness():  # what the camera sees is the scene itself
-            return self._pose_camera(away, robot_away)
-
-    def _pose_camera(self, away: bool, robot_away: bool | None):
-        if self._camera is None:
-            self._camera = self._build_camera()
-        camera, robot = self._camera
-        poses = robot.mesh_poses(self.agent.full_qpos())
-        gone = np.eye(4)
-        gone[:3, 3] = (0.0, 0.0, -10.0)
-        if robot_away is None:
-            robot_away = away
-        if robot_away:
-            poses = [gone] * len(poses)
-        for k, T in enumerate(poses):
-            camera.set_pose(f"robot/{k}", T)
-        camera.set_pose("object", gone if away else self.object_pose)
-        for name, (_, world_T) in self.extra_visuals.items():
-            camera.set_pose(name, gone if away else world_T())
-        return camera
+            if self._camera is None:
+                self._camera = self._build_camera()
+            camera, robot = self._camera
+            poses = robot.mesh_poses(self.agent.full_qpos())
+            gone = np.eye(4)
+            gone[:3, 3] = (0.0, 0.0, -10.0)
+            if robot_away is None:
+                robot_away = away
+            if robot_away:
+                poses = [gone] * len(poses)
+            for k, T in enumerate(poses):
+                camera.set_pose(f"robot/{k}", T)
+            camera.set_pose("object", gone if away else self.object_pose)
+            for name, (_, world_T) in self.extra_visuals.items():
+                camera.set_pose(name, gone if away else world_T())
+            return camera
 
     def _build_camera(self):
         from yodo.robot.kinematics import RobotModel
