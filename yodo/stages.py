@@ -52,6 +52,12 @@ STAGES: dict[str, Stage] = {
         Stage("score-demo", "a parse against the demo's ground truth (parse_metrics.json; scoring only)",
               "score_demo", "yodo.sim.demonstrator.score:ScoreDemoConfig", "yodo.sim.demonstrator.score:run_stage",
               "yodo.sim.demonstrator.score:validate"),
+        Stage("trials", "one setting's seeded trials of a method (ours | ours_no_tracking) on one test instance (JSON lines)",
+              "trials", "yodo.trials.runner:TrialsConfig", "yodo.trials.runner:run_stage",
+              "yodo.trials.runner:validate", one_core=True),
+        Stage("tables", "the trial tables (the paper's Tables I-III layout) from trial records: trials.md, trials.csv",
+              "tables", "yodo.trials.tables:TablesConfig", "yodo.trials.tables:run_stage",
+              "yodo.trials.tables:validate"),
     ]
 }
 

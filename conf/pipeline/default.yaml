@@ -30,3 +30,15 @@ demos:                   # one demonstration per task and strategy (rules record
   - {task: gear_insertion, strategy: teleop_naive}
   - {task: battery_standing, strategy: human_naive}
   - {task: battery_assembly, strategy: human_naive}
+trials:                  # the paper's methods on every test instance (rules trials, tables)
+  methods: [ours, ours_no_tracking]
+  trials_per_setting: 5  # seeded placements per (task, tolerance, layout, instance), the same for every method
+  demo_strategy: human_naive   # which parsed demo of each task the methods imitate
+  settings:
+    - {task: gear_insertion, tolerance_mm: 0.1}
+    - {task: gear_insertion, tolerance_mm: 0.5}
+    - {task: gear_insertion, tolerance_mm: 5.0}
+    - {task: battery_standing}
+    - {task: battery_assembly}
+    - {task: gear_insertion, tolerance_mm: 0.5, obstacle: true, methods: [ours]}   # Fig. 5d
+    - {task: battery_assembly, obstacle: true, methods: [ours]}

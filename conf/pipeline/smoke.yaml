@@ -23,3 +23,14 @@ oracle:
 demo_clearance_mm: 0.5
 demos:
   - {task: gear_insertion, strategy: human_naive}
+  - {task: battery_standing, strategy: human_naive}
+  - {task: battery_assembly, strategy: human_naive}
+trials:
+  methods: [ours]
+  trials_per_setting: 1
+  demo_strategy: human_naive
+  instances: {gear: [gear3], battery: [battery3]}
+  settings:
+    - {task: gear_insertion, tolerance_mm: 5.0}
+    - {task: battery_standing}
+    - {task: battery_assembly}

@@ -11,6 +11,9 @@ wildcard_constraints:
     layout="open|wall",
     task="gear_insertion|battery_standing|battery_assembly",
     strategy="human_naive|human_pivot|teleop_naive",
+    method="[a-z][a-z0-9_]*",
+    instance="[A-Za-z0-9_]+",
+    tolerance="none|[0-9.]+",
 
 
 # The oracle's settings (config oracle.settings) as per-setting JSON paths, and each task's category.
@@ -35,3 +38,26 @@ def demo_setting(w):
         if d["task"] == w.task and d["strategy"] == w.strategy:
             return d
     raise ValueError(f"no demo {w.task}/{w.strategy} in config demos")
+
+
+# The trials (config trials): every setting's record file, one per (method, instance). A
+# setting's instances default to all test instances of its category (conf/category/<name>.yaml).
+def _test_instances(category):
+    import yaml
+
+    with open(f"conf/category/{category}.yaml") as f:
+        return [e["name"] for e in yaml.safe_load(f)["test"]]
+
+
+def trial_files():
+    t = config["trials"]
+    chosen = t.get("instances", {})
+    out = []
+    for s in t["settings"]:
+        category = TASK_CATEGORY[s["task"]]
+        tol = s.get("tolerance_mm")
+        setting = f"{'none' if tol is None else float(tol)}_{'wall' if s.get('obstacle') else 'open'}"
+        for method in s.get("methods", t["methods"]):
+            for inst in chosen.get(category) or _test_instances(category):
+                out.append(f"{RESULTS}/trials/{method}/{s['task']}/{setting}/{inst}.jsonl")
+    return out

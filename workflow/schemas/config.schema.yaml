@@ -100,4 +100,55 @@ properties:
           type: string
           description: the demo object, a TRAINING instance (default a seeded pick of the train split)
       required: [task, strategy]
-required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle, demo_clearance_mm, demos]
+  trials:
+    type: object
+    additionalProperties: false
+    description: the paper's methods on the test instances (rules trials, tables)
+    properties:
+      methods:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items:
+          type: string
+          enum: [ours, ours_no_tracking]
+      trials_per_setting:
+        type: integer
+        minimum: 1
+        description: seeded placements per (task, tolerance, layout, instance), the same for every method
+      demo_strategy:
+        type: string
+        enum: [human_naive, human_pivot, teleop_naive]
+        description: which parsed demo of each task the methods imitate (it must be in demos)
+      instances:
+        type: object
+        additionalProperties: false
+        description: per category, the test instances to run (default all of conf/category/<name>.yaml)
+        properties:
+          gear: {type: array, items: {type: string}, minItems: 1}
+          battery: {type: array, items: {type: string}, minItems: 1}
+      settings:
+        type: array
+        minItems: 1
+        items:
+          type: object
+          additionalProperties: false
+          properties:
+            task:
+              type: string
+              enum: [gear_insertion, battery_standing, battery_assembly]
+            tolerance_mm:
+              type: number
+              exclusiveMinimum: 0
+            obstacle:
+              type: boolean
+            methods:
+              type: array
+              minItems: 1
+              items:
+                type: string
+                enum: [ours, ours_no_tracking]
+              description: the setting's methods (default trials.methods)
+          required: [task]
+    required: [methods, trials_per_setting, demo_strategy, settings]
+required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle, demo_clearance_mm, demos, trials]

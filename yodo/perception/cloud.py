@@ -76,6 +76,18 @@ def invert(T: np.ndarray) -> np.ndarray:
     return Ti
 
 
+def rigid(T: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) the nearest rigid transforms (rotations made orthonormal by SVD), float64: poses
+    stored in float32 or composed many times drift past what the IK accepts."""
+    T = np.array(T, np.float64)
+    U, _, Vt = np.linalg.svd(T[..., :3, :3])
+    d = np.sign(np.linalg.det(U @ Vt))
+    U[..., :, 2] *= d[..., None]
+    T[..., :3, :3] = U @ Vt
+    T[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
+    return T
+
+
 def rotation_angle_deg(R: np.ndarray) -> float:
     c = (np.trace(R) - 1.0) / 2.0
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))

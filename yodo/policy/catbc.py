@@ -19,6 +19,12 @@ from yodo.errors import YodoError
 from yodo.perception.cloud import rotation_angle_deg
 
 
+# Whether a task's goal holds for the object turned end over end as well (the appendix's
+# symmetry handling, at the category level): a gear goes down its shaft either face first; a
+# cell's polarity decides which end goes where.
+GOAL_FLIP = {"gear_insertion": True, "battery_standing": False, "battery_assembly": False}
+
+
 def symmetric_goals(goal: np.ndarray, *, step_deg: float = 5.0, flip: bool = False) -> np.ndarray:
     """(M, 4, 4) the equivalents of a category-frame goal pose under the object's symmetry."""
     if not 0 < step_deg <= 360:

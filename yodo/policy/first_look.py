@@ -13,6 +13,7 @@ import numpy as np
 import trimesh
 
 from yodo.observation import Observation
+from yodo.perception.cloud import rigid
 from yodo.perception.receptacle_pose import estimate_receptacle_pose
 from yodo.policy.grasp import grasp_poses
 from yodo.policy.observe import ObserveConfig, StartEstimate, estimate_start, robot_free
@@ -52,5 +53,5 @@ def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nun
     grasps = grasp_poses(task, start.world_T_box, np.array([-half, half]), spec, tray=tray)
     obstacles = perceive_obstacles(frame, receptacle_mesh=receptacle_mesh, world_T_receptacle=rec,
                                    object_mask=start.segment.mask)
-    return FirstLook(start, rec, np.einsum("ij,njk->nik", rec, targets_rec), anchors, grasps,
-                     obstacles)
+    return FirstLook(start, rec, rigid(np.einsum("ij,njk->nik", rec, targets_rec)), anchors,
+                     grasps, obstacles)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from yodo.observation import Frame, Observation
+from yodo.perception.cloud import rigid
 from yodo.perception.segmentation import Segment, SegmentationConfig, object_on_table
 
 
@@ -59,4 +60,4 @@ def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model,
     seg = object_on_table(frame, background_depth=background_depth, cfg=cfg.segmentation,
                           max_size_m=cfg.max_object_m, max_height_m=cfg.max_object_height_m)
     pose = predict(nunocs_model, seg.points_camera)
-    return StartEstimate(seg, pose, np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs)
+    return StartEstimate(seg, pose, rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs))

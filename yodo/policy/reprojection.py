@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 
 from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_npz
+from yodo.perception.cloud import rigid
 
 RULE = "parse_demo"
 
@@ -45,7 +46,7 @@ class DemoTrajectory:
         a = read_npz(path, what="parsed demo", produced_by=RULE)
         try:
             meta = ast.literal_eval(str(a["meta"]))
-            demo = cls(meta=meta, subgoals=a["subgoals"], anchors_nunocs=a["anchors_nunocs"],
+            demo = cls(meta=meta, subgoals=rigid(a["subgoals"]), anchors_nunocs=a["anchors_nunocs"],
                        extents=a["extents"], shape_nunocs=a["shape_nunocs"],
                        keypose=int(a["keypose_frame"]))
         except (KeyError, ValueError, SyntaxError) as e:

@@ -103,6 +103,18 @@ class Obstacle:
         raise YodoError(f"obstacle {self.name!r}: unknown kind {self.kind!r}")
 
 
+def obstacles_from(entries) -> list[Obstacle]:
+    """Obstacles from the planning world's entries (dicts of name, kind "box" | "mesh", world_T
+    and size or mesh), as the env's ``planning_obstacles()`` and ``policy.scene`` give them."""
+    out = []
+    for o in entries:
+        if o["kind"] == "box":
+            out.append(Obstacle.box(o["name"], o["size"], o["world_T"]))
+        else:
+            out.append(Obstacle.convex(o["name"], o["mesh"], o["world_T"]))
+    return out
+
+
 def _positive(name: str, values, n: int) -> tuple[float, ...]:
     v = np.asarray(values, np.float64).reshape(-1)
     if v.shape != (n,) or not np.isfinite(v).all() or (v <= 0).any():

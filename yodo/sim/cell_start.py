@@ -24,9 +24,32 @@ log = logging.getLogger("yodo.nunocs.eval")
 SCENES = {"gear": ("gear_insertion", {"clearance_mm": 0.5}), "battery": ("battery_standing", {})}
 
 
+def true_box(env) -> np.ndarray:
+    """world_T_box of the object's category frame now (its box centre, its axes): ground truth."""
+    box = np.eye(4)
+    box[:3, 3] = np.mean(env.episode.instance["bounds_m"], axis=0)
+    return env.object_pose @ box
+
+
+def box_errors(env, world_T_box: np.ndarray, truth: np.ndarray | None = None) -> dict:
+    """An estimate of the category frame against the truth (``true_box`` now, or as given): the
+    angle between the z axes
+    (unsigned for a flip-symmetric instance), the 3D and table-plane offsets of the centre, and
+    whether it is turned over end for end (instances with an up only)."""
+    from yodo.perception.cloud import z_axis_angle_deg
+
+    truth = true_box(env) if truth is None else truth
+    flip = bool(env.episode.instance.get("symmetry", {}).get("flip", False))
+    c = float(np.clip(world_T_box[:3, 2] @ truth[:3, 2], -1.0, 1.0))
+    d = (world_T_box[:3, 3] - truth[:3, 3]) * 1e3
+    return dict(flip_symmetric=flip,
+                rot_err_deg=z_axis_angle_deg(world_T_box[:3, :3], truth[:3, :3], flip),
+                trans_err_mm=float(np.linalg.norm(d)), lateral_err_mm=float(np.linalg.norm(d[:2])),
+                turned_over=not flip and c < 0)
+
+
 def cell_start_metrics(assets_root: str | Path, category: str, model, views: int,
                        seed: int = 0) -> dict:
-    from yodo.perception.cloud import z_axis_angle_deg
     from yodo.perception.robot_mask import RobotMasker
     from yodo.policy.observe import estimate_start
     from yodo.sim.oracle_stage import make_env
@@ -41,22 +64,12 @@ def cell_start_metrics(assets_root: str | Path, category: str, model, views: int
             name = tests[k % len(tests)]
             env.reset(seed=int(np.random.SeedSequence([seed, k]).generate_state(1)[0] % 2**31),
                       options=dict(instance=name, **options))
-            inst = env.episode.instance
-            box = np.eye(4)
-            box[:3, 3] = np.mean(inst["bounds_m"], axis=0)
-            truth = env.object_pose @ box
-            flip = bool(inst.get("symmetry", {}).get("flip", False))
             try:
                 est = estimate_start(env.observe(), env.background_depth(), model, masker)
             except YodoError as e:
                 rows.append(dict(instance=name, failed=str(e)))
                 continue
-            c = float(np.clip(est.world_T_box[:3, 2] @ truth[:3, 2], -1.0, 1.0))
-            d = (est.world_T_box[:3, 3] - truth[:3, 3]) * 1e3
-            rows.append(dict(instance=name, flip_symmetric=flip,
-                             rot_err_deg=z_axis_angle_deg(est.world_T_box[:3, :3], truth[:3, :3], flip),
-                             trans_err_mm=float(np.linalg.norm(d)),
-                             lateral_err_mm=float(np.linalg.norm(d[:2])), turned_over=not flip and c < 0,
+            rows.append(dict(instance=name, **box_errors(env, est.world_T_box),
                              points=est.segment.size))
     finally:
         env.close()

@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 from yodo.planning.motion import ArmMotion, MotionFailure, pose, rot
 from yodo.policy.grasp import grasp_poses
 from yodo.robot.cell_urdf import GripperSpec
-from yodo.robot.collision import CollisionChecker, Obstacle
+from yodo.robot.collision import CollisionChecker, obstacles_from
 from yodo.robot.kinematics import ArmModel, IKConfig
 from yodo.sim.tasks.checks import box_corners
 
@@ -74,13 +74,8 @@ class Oracle:
         return self.motion.q
 
     def _checker(self, attached=None) -> CollisionChecker:
-        obstacles = []
-        for o in self.env.planning_obstacles():
-            if o["kind"] == "box":
-                obstacles.append(Obstacle.box(o["name"], o["size"], o["world_T"]))
-            else:
-                obstacles.append(Obstacle.convex(o["name"], o["mesh"], o["world_T"]))
-        checker = CollisionChecker(self.arm, obstacles, margin_m=0.005)
+        checker = CollisionChecker(self.arm, obstacles_from(self.env.planning_obstacles()),
+                                   margin_m=0.005)
         if attached is not None:
             checker.attach(*attached)
         return checker
@@ -113,12 +108,8 @@ class Oracle:
             self.motion.hold(env.task.settle_s)
             ok, reason = env.verdict()
         except MotionFailure as failure:
-            ok, reason, detail = False, failure.reason, str(failure)
-            hit = env.collision
-            if hit is not None:  # what failed next followed from the arm running into the cell
-                reason = "collision"
-                detail = (f"{hit['link']} pressed on the {hit['body']} with {hit['force_n']:.0f} N "
-                          f"at {hit['t_s']:.2f} s, then {detail}")
+            ok = False
+            reason, detail = env.blame(failure.reason, str(failure))
         sim_s = env.elapsed_steps.item() * self.motion.control_period_s - sim0
         return dict(success=bool(ok), failure_reason=reason, failure_detail=detail, sim_s=sim_s,
                     wall_s=time.perf_counter() - t0, plan_s=list(self.motion.plan_s))

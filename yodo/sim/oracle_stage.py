@@ -53,18 +53,23 @@ class OracleSummaryConfig:
     out: str = MISSING
 
 
-def validate(cfg: OracleStageConfig) -> None:
+def validate_setting(task: str, tolerance_mm) -> None:
+    """A task and its clearance: gear insertion needs one, the battery tasks have none."""
     from yodo.sim.tasks import TASK_IDS
 
-    if cfg.task not in TASK_IDS:
-        raise ConfigError("task", f"unknown task {cfg.task!r}; known: {', '.join(TASK_IDS)}")
-    require(cfg.episodes >= 1, "episodes", f"must be >= 1, got {cfg.episodes}")
-    if cfg.task == "gear_insertion":
-        require(cfg.tolerance_mm is not None and cfg.tolerance_mm > 0, "tolerance_mm",
+    if task not in TASK_IDS:
+        raise ConfigError("task", f"unknown task {task!r}; known: {', '.join(TASK_IDS)}")
+    if task == "gear_insertion":
+        require(tolerance_mm is not None and tolerance_mm > 0, "tolerance_mm",
                 "gear insertion needs the shaft clearance in mm (0.1, 0.5, 5 or 3)")
     else:
-        require(cfg.tolerance_mm is None, "tolerance_mm",
-                f"{cfg.task} has no clearance setting; leave it null")
+        require(tolerance_mm is None, "tolerance_mm",
+                f"{task} has no clearance setting; leave it null")
+
+
+def validate(cfg: OracleStageConfig) -> None:
+    validate_setting(cfg.task, cfg.tolerance_mm)
+    require(cfg.episodes >= 1, "episodes", f"must be >= 1, got {cfg.episodes}")
     require(cfg.oracle.planner_budget_s > 0, "oracle.planner_budget_s", "must be > 0")
 
 

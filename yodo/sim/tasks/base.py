@@ -48,7 +48,7 @@ from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_
 COLLISION_CHECK_PERIOD_S = 0.1
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
                    "spring_sideways", "spring_not_compressed", "outside", "not_released",
-                   "planning_failed", "timeout")
+                   "planning_failed", "perception_failed", "timeout", "exception")
 
 
 class GroundTruthError(YodoError):
@@ -251,6 +251,15 @@ class YodoTaskEnv(BaseEnv):
         if ok and self.gripper_touches_object():
             return False, "not_released"
         return ok, reason
+
+    def blame(self, reason: str, detail: str = "") -> tuple[str, str]:
+        """(reason, detail) of a run that could not go on: "collision" if an arm link had
+        pushed on the cell before (what failed next followed from it), else as given."""
+        hit = self.collision
+        if hit is None:
+            return reason, detail
+        return "collision", (f"{hit['link']} pressed on the {hit['body']} with "
+                             f"{hit['force_n']:.0f} N at {hit['t_s']:.2f} s, then {detail}")
 
     def _before_control_step(self, finger_target: float | None = None) -> None:
         """ManiSkill calls this from ``step`` (no finger target: its controller wrote the

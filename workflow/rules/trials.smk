@@ -1,0 +1,50 @@
+# The paper's methods on the test instances (config trials): one job per (method, task,
+# tolerance, layout, instance) runs its seeded trials and writes one JSON line per trial; the
+# tables are made from those records alone.
+
+
+rule trials:
+    input:
+        demo=lambda w: f"{RESULTS}/demos/{w.task}/{config['trials']['demo_strategy']}/parsed.npz",
+        model=lambda w: f"{RESULTS}/nunocs/{TASK_CATEGORY[w.task]}/model.pt",
+        assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        f"{RESULTS}/trials/{{method}}/{{task}}/{{tolerance}}_{{layout}}/{{instance}}.jsonl",
+    log:
+        f"{RESULTS}/logs/trials/{{method}}/{{task}}_{{tolerance}}_{{layout}}_{{instance}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/trials/{{method}}/{{task}}_{{tolerance}}_{{layout}}_{{instance}}.tsv"
+    params:
+        tolerance=lambda w: "null" if w.tolerance == "none" else w.tolerance,
+        obstacle=lambda w: "true" if w.layout == "wall" else "false",
+        trials=config["trials"]["trials_per_setting"],
+        seed=config["seed"],
+        assets=f"{RESULTS}/assets",
+        nunocs=f"{RESULTS}/nunocs",
+        run_dir=lambda w: f"{RESULTS}/trials/.hydra_run/{w.method}_{w.task}_{w.tolerance}_{w.layout}_{w.instance}",
+    threads: 1
+    shell:
+        "yodo trials method={wildcards.method} task={wildcards.task} "
+        "tolerance_mm={params.tolerance} obstacle={params.obstacle} instance={wildcards.instance} "
+        "trials={params.trials} seed={params.seed} assets_dir={params.assets} "
+        "nunocs_dir={params.nunocs} demo={input.demo} out={output} "
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"
+
+
+rule tables:
+    input:
+        trial_files(),
+    output:
+        f"{RESULTS}/tables/trials.md",
+        f"{RESULTS}/tables/trials.csv",
+    log:
+        f"{RESULTS}/logs/tables/trials.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/tables/trials.tsv"
+    params:
+        inputs=lambda w, input: ",".join(input),
+        out_dir=f"{RESULTS}/tables",
+        run_dir=f"{RESULTS}/tables/.hydra_run",
+    shell:
+        "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} "
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"

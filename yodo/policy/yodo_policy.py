@@ -1,0 +1,346 @@
+"""The paper's method in the cell, one step after another (Fig. 2, Alg. 1): Ours, and Ours with
+the tracker off (Ours-no-tracking).
+
+1. First look (``first_look``): the start estimate, the receptacle's pose, the virtual target
+   trajectory in the world, task-relevant grasps and the planning world, from one frame.
+2. Grasp: the first candidate whose pre-grasp, descent and lift are reachable and from whose
+   expected hold a keypose goal is reachable; close, lift.
+3. In-hand pose: Ours reads it from the tracker (started on the first frame's mask and pose);
+   without tracking it is the pre-grasp estimate carried rigidly by the hand.
+4. Long-range motion: RRT* to the keypose (sub-goal 0), in the perceived planning world.
+5. CatBC: per sub-goal, the TCP pose that puts the object (as the hand holds it now) on the
+   sub-goal, reached by damped-least-squares steering (``ArmMotion.move_line``); the hold is
+   corrected from each tracker result as it arrives. Of the sub-goals' symmetric equivalents,
+   the nearest whose keypose and way in have collision-free IK (``catbc.choose_goal``).
+6. Release, retreat.
+
+Timing: the camera runs at its rate on simulated time, and a frame's tracking result becomes
+usable ``tracker_latency_s`` of simulated time after the frame (the controller always uses the
+latest usable one), so a run is the same on any host however long the tracker takes here.
+
+Everything comes through ``Cell`` (observe, command): camera frames and joint states in,
+joint targets out. The trial runner wraps the run in the env's ground-truth guard.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import trimesh
+
+from yodo.errors import YodoError
+from yodo.observation import Observation
+from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
+from yodo.perception.robot_mask import RobotMasker
+from yodo.planning.motion import ArmMotion, MotionFailure
+from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
+from yodo.policy.first_look import FirstLook, first_look
+from yodo.policy.observe import ObserveConfig
+from yodo.policy.reprojection import DemoTrajectory
+from yodo.robot.cell_urdf import GripperSpec
+from yodo.robot.collision import CollisionChecker, obstacles_from
+from yodo.robot.kinematics import ArmModel, IKConfig
+
+PHASES = ("perception", "grasp", "planning", "catbc")
+
+
+@dataclass
+class YodoPolicyConfig:
+    tracking: bool = True  # False: Ours-no-tracking
+    pregrasp_height_m: float = 0.06
+    lift_height_m: float = 0.08
+    speed_m_s: float = 0.06  # free space
+    insert_speed_m_s: float = 0.01  # where the object comes near the receptacle
+    near_m: float = 0.01  # "near": the object's box this close to the receptacle's model
+    grasp_close_s: float = 0.6
+    release_s: float = 0.4
+    arrive_s: float = 0.2
+    retreat_m: float = 0.05
+    planner_budget_s: float = 3.0
+    symmetry_step_deg: float = 5.0
+    # Sub-goals whose way in is checked for IK when choosing among symmetric equivalents.
+    path_checks: int = 8
+    limit_room_rad: float = 0.1
+    # A tracked sub-goal missed by more than this is steered to again from the new hold.
+    servo_tolerance_m: float = 2e-4
+    servo_iterations: int = 3
+    tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
+    camera_rate_hz: float = 10.0
+    anchor_transfer: str = "box"
+    observe: ObserveConfig = field(default_factory=ObserveConfig)
+    tracking_cfg: CellTrackingConfig = field(default_factory=CellTrackingConfig)
+    seed: int = 0
+
+
+@dataclass
+class Cell:
+    """What the policy reaches the cell through: frames and joint states, joint targets."""
+
+    observe: Callable[[], Observation]
+    command: Callable[[np.ndarray, float], None]
+    control_period_s: float
+    background_depth: np.ndarray  # the empty cell, captured once before the object is placed
+
+
+@dataclass
+class Models:
+    """What the method knows beforehand: the category's NUNOCS model, the parsed demo and the
+    receptacle's CAD model (mesh in its own frame, kind, manifest parameters)."""
+
+    nunocs: object
+    demo: DemoTrajectory
+    receptacle_mesh: trimesh.Trimesh
+    receptacle_kind: str
+    receptacle_params: dict
+
+
+@functools.lru_cache(maxsize=2)
+def _arm_model(spec: GripperSpec) -> ArmModel:
+    return ArmModel(spec)
+
+
+@functools.lru_cache(maxsize=2)
+def _masker(spec: GripperSpec) -> RobotMasker:
+    return RobotMasker(spec)
+
+
+class YodoPolicy:
+    def __init__(self, cell: Cell, models: Models, task: str, cfg: YodoPolicyConfig | None = None):
+        if models.demo.meta["task"] != task:
+            raise YodoError(f"the parsed demo is of {models.demo.meta['task']}, not {task}")
+        self.cell, self.models, self.task = cell, models, task
+        self.cfg = cfg or YodoPolicyConfig()
+        self.spec = GripperSpec()
+        self.arm = _arm_model(self.spec)
+        self.masker = _masker(self.spec)
+        self.motion = None
+        self.look: FirstLook | None = None
+        # What a trial record reports (the runner scores the estimates against the truth):
+        self.phase = "perception"
+        self.subgoal = -1  # index of the sub-goal being steered to
+        self.timings = {p: dict(sim_s=0.0, wall_s=0.0) for p in PHASES}
+        self.last_inch_s = None  # simulated seconds from the keypose to the release
+        self.marks = {}  # simulated time of the keypose ("keypose") and the release ("release")
+        self.tracked: list[tuple[float, np.ndarray]] = []  # (frame time, world_T_box) per result
+        self._tracker = None
+        self._hand_T_box = None  # the hold: tcp_T_box
+        self._pending = []  # tracker results not yet usable: (ready time, frame time, hold)
+        self._next_frame_s = 0.0
+        self._now = 0.0
+        self._clock = None
+
+    # -- the cell, with the camera and the tracker on simulated time ---------------------------
+    def _command(self, q, opening) -> None:
+        self.cell.command(q, opening)
+        self._now += self.cell.control_period_s
+        while self._pending and self._pending[0][0] <= self._now + 1e-9:
+            _, _, hold = self._pending.pop(0)
+            if hold is not None:
+                self._hand_T_box = hold
+        if self._tracker is not None and self._now >= self._next_frame_s - 1e-9:
+            self._track()
+
+    def _track(self) -> None:
+        obs = self.cell.observe()
+        self._next_frame_s += 1.0 / self.cfg.camera_rate_hz
+        holding = holds_object(self.motion.opening, obs.gripper_opening_m,
+                               min_gap_m=self.cfg.tracking_cfg.hold_min_gap_m)
+        res = self._tracker.step(obs, holding=holding)
+        hold = None
+        if not res.lost:
+            self.tracked.append((obs.timestamp_s, res.pose))
+            if holding:  # the hold as this frame shows it, against the joints commanded then
+                hold = np.linalg.inv(self.arm.fk(self.motion.q)) @ res.pose
+        self._pending.append((self._now + self.cfg.tracker_latency_s, obs.timestamp_s, hold))
+
+    def _enter(self, phase: str) -> None:
+        now = (self._now, time.perf_counter())
+        if self._clock is not None:
+            t = self.timings[self.phase]
+            t["sim_s"] += now[0] - self._clock[0]
+            t["wall_s"] += now[1] - self._clock[1]
+        self.phase, self._clock = phase, now
+
+    # -- the run ---------------------------------------------------------------------------------
+    def run(self) -> None:
+        """One trial's motions, from the first frame to the retreat after release. Raises
+        MotionFailure (planning_failed) or a YodoError (perception) where it cannot go on."""
+        cfg, m = self.cfg, self.models
+        self._enter("perception")
+        obs = self.cell.observe()
+        self._now = obs.timestamp_s
+        self._next_frame_s = self._now + 1.0 / cfg.camera_rate_hz
+        tray = m.receptacle_params if self.task == "battery_assembly" else None
+        self.look = look = first_look(
+            obs, self.cell.background_depth, task=self.task, nunocs_model=m.nunocs, demo=m.demo,
+            receptacle_mesh=m.receptacle_mesh, receptacle_kind=m.receptacle_kind,
+            masker=self.masker, spec=self.spec, tray=tray, transfer=cfg.anchor_transfer,
+            cfg=cfg.observe)
+        if cfg.tracking:
+            self._tracker = CellTracker(cfg.tracking_cfg, background_depth=self.cell.background_depth,
+                                        spec=self.spec)
+            half = np.asarray(look.start.extents) / 2
+            self._tracker.start(obs, look.start.segment.mask, look.start.world_T_box,
+                                bounds=(-half, half))
+        self.motion = ArmMotion(self.arm, self._command, self.cell.control_period_s,
+                                q=np.asarray(obs.arm_qpos, np.float64),
+                                opening=self.spec.half_stroke_m, seed=cfg.seed,
+                                planner_budget_s=cfg.planner_budget_s)
+        self._world = CollisionChecker(self.arm, obstacles_from(look.obstacles), margin_m=0.005)
+        self._box_mesh = trimesh.creation.box(look.start.extents)
+        self._near = self._near_receptacle(look)
+
+        self._enter("grasp")
+        subgoals, key_q = self._grasp()
+        self._enter("planning")
+        self.motion.move_free(self.arm.fk(key_q), self._attached_world(), key_q)
+        self._enter("catbc")
+        self.marks["keypose"] = self._now
+        self._catbc(subgoals)
+        self.motion.hold(cfg.arrive_s)
+        self.marks["release"] = self._now
+        self.last_inch_s = self._now - self.marks["keypose"]
+        self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
+        up = self.arm.fk(self.motion.q)
+        up[2, 3] += cfg.retreat_m
+        self.motion.move_line(up, cfg.speed_m_s)
+        self._enter("done")
+
+    def _near_receptacle(self, look: FirstLook) -> np.ndarray:
+        """(K,) whether the object's box at each sub-goal comes within ``near_m`` of the
+        receptacle's model at its estimate (there the motion slows to the insertion speed)."""
+        m = self.models
+        surface, _ = trimesh.sample.sample_surface_even(m.receptacle_mesh, 4000, seed=0)
+        points = np.vstack([m.receptacle_mesh.vertices, surface])
+        world = points @ look.world_T_receptacle[:3, :3].T + look.world_T_receptacle[:3, 3]
+        half = np.asarray(look.start.extents) / 2
+        near = []
+        for T in look.targets:
+            local = np.abs((world - T[:3, 3]) @ T[:3, :3]) - half
+            outside = np.linalg.norm(np.maximum(local, 0.0), axis=1)
+            near.append(outside.min() < self.cfg.near_m)
+        return np.array(near)
+
+    def _attached_world(self) -> CollisionChecker:
+        checker = CollisionChecker(self.arm, self._world.obstacles, margin_m=0.005)
+        checker.attach(self._box_mesh, self._hand_T_box)
+        return checker
+
+    def _grasp(self):
+        """Choose and make the grasp; returns (the sub-goals' chosen equivalents, world_T_box
+        (K, 4, 4), and the keypose's joints)."""
+        cfg, look = self.cfg, self.look
+        world = self._world
+        beside = CollisionChecker(self.arm, [o for o in world.obstacles if o.name != "table"],
+                                  margin_m=world.margin_m)
+        box = look.start.world_T_box
+        for grasp in look.grasps:
+            pre = grasp.copy()
+            pre[2, 3] += cfg.pregrasp_height_m
+            pre_q = self.motion.ik(pre, self.motion.q, checker=world, restarts=10)
+            down = self.motion.ik(grasp, pre_q.q) if pre_q.success else pre_q
+            if not (down.success and not beside.in_collision(down.q) and self._liftable(down.q)):
+                continue
+            self._hand_T_box = np.linalg.inv(grasp) @ box
+            goals = self._goals(self._attached_world(), down.q)
+            if goals is not None:
+                break
+        else:
+            raise MotionFailure("planning_failed", "no grasp with a reachable goal")
+        self.motion.move_free(pre, world, pre_q.q)
+        self.motion.move_line(grasp, cfg.speed_m_s)
+        self.motion.gripper(0.0, cfg.grasp_close_s)
+        lift = self.arm.fk(self.motion.q)
+        lift[2, 3] += cfg.lift_height_m
+        self.motion.move_line(lift, cfg.speed_m_s)
+        if cfg.tracking:  # the hold as the tracker sees it now (closing the fingers moves it)
+            self.motion.hold(1.0 / cfg.camera_rate_hz + cfg.tracker_latency_s)
+            # The hold changed: the equivalent chosen for the expected hold may no longer do.
+            again = self._goals(self._attached_world(), self.motion.q)
+            if again is not None:
+                goals = again
+        return goals
+
+    def _liftable(self, q) -> bool:
+        lift = self.arm.fk(q)
+        lift[2, 3] += self.cfg.lift_height_m
+        return self.motion.line_reachable(q, lift, self.cfg.speed_m_s)
+
+    def _tcp(self, world_T_box: np.ndarray) -> np.ndarray:
+        return world_T_box @ np.linalg.inv(self._hand_T_box)
+
+    def _goals(self, checker: CollisionChecker, q_from):
+        """(sub-goals (K, 4, 4) under the symmetry element chosen, keypose joints) for the hold
+        now, or None: of the keypose's symmetric equivalents, nearest the object's orientation
+        at joints q_from first, the first whose keypose has collision-free IK with room at the
+        joint limits and whose way in (``path_checks`` sub-goals, the last among them) has IK."""
+        cfg, targets = self.cfg, self.look.targets
+        key = targets[0]
+        options = symmetric_goals(key, step_deg=cfg.symmetry_step_deg,
+                                  flip=GOAL_FLIP.get(self.task, False))
+        now = self.arm.fk(q_from) @ self._hand_T_box
+        checked = np.unique(np.linspace(1, len(targets) - 1, min(cfg.path_checks, len(targets) - 1))
+                            .round().astype(int)) if len(targets) > 1 else []
+        lo, hi = self.arm.joint_limits
+        room = cfg.limit_room_rad
+
+        def feasible(goal):
+            sym = np.linalg.inv(key) @ goal  # the symmetry element, in the box frame
+            res = self.arm.ik(self._tcp(goal), q_seed=q_from, seed=cfg.seed,
+                              config=IKConfig(restarts=4, max_iterations=150),
+                              accept=lambda q: not checker.in_collision(q))
+            if not res.success or np.any(res.q < lo + room) or np.any(res.q > hi - room):
+                return None
+            q = res.q
+            for k in checked:
+                step = self.motion.ik(self._tcp(targets[k] @ sym), q)
+                if (not step.success or np.any(step.q < lo + room / 3)
+                        or np.any(step.q > hi - room / 3)):
+                    return None
+                q = step.q
+            return sym, res.q
+
+        chosen = choose_goal(options, now, feasible)
+        if chosen is None:
+            return None
+        sym, key_q = chosen[1]
+        return targets @ sym, key_q
+
+    def _catbc(self, goals: np.ndarray) -> None:
+        """Alg. 1 from the keypose: each sub-goal in turn, steered to from the hold as last
+        seen; a tracked miss past the tolerance is steered out again from the new hold.
+
+        The object's turn about its own axis is its symmetry's: the tracker does not see it
+        (it wanders as the hold is re-measured), and the demo's own turn means nothing. So
+        each sub-goal is taken as its equivalent (``symmetry_step_deg`` turns) nearest the
+        object's orientation now whose hand pose has IK with room at the joint limits."""
+        cfg = self.cfg
+        lo, hi = self.arm.joint_limits
+        room = cfg.limit_room_rad / 3
+
+        def reachable(goal):
+            res = self.motion.ik(self._tcp(goal), self.motion.q)
+            ok = res.success and np.all(res.q > lo + room) and np.all(res.q < hi - room)
+            return res if ok else None
+
+        for k in range(1, len(goals)):
+            self.subgoal = k
+            speed = cfg.insert_speed_m_s if self._near[k] else cfg.speed_m_s
+            options = symmetric_goals(goals[k], step_deg=cfg.symmetry_step_deg)
+            for _ in range(cfg.servo_iterations if cfg.tracking else 1):
+                chosen = choose_goal(options, self.arm.fk(self.motion.q) @ self._hand_T_box,
+                                     reachable)
+                if chosen is None:
+                    raise MotionFailure("planning_failed", f"no reachable equivalent of sub-goal {k}")
+                goal = options[chosen[0]]
+                self.motion.move_line(self._tcp(goal), speed)
+                if not cfg.tracking:
+                    break
+                miss = np.linalg.norm((self.arm.fk(self.motion.q) @ self._hand_T_box)[:3, 3]
+                                      - goal[:3, 3])
+                if miss < cfg.servo_tolerance_m:
+                    break

@@ -1,0 +1,1 @@
+"""Trials of the paper's methods in the cell: seeded placements, one JSON line per trial."""

@@ -1,0 +1,276 @@
+"""The ``trials`` stage: ``yodo trials method=<m> task=<t> [tolerance_mm=] instance=<i> trials=5``
+runs one setting's trials of one method on one test instance and writes one JSON line per
+trial to ``out`` (``results/trials/<method>/<task>/<tolerance or none>_<layout>/<instance>.jsonl``),
+atomically once all have run.
+
+Placements are seeded by (seed, task, tolerance, layout, instance, trial index) and nothing of
+the method, so every method meets the same scenes. The policy runs inside the env's
+ground-truth guard (``YodoTaskEnv.policy_step``); the settling, the verdict and the scoring of
+its estimates against the truth (start pose, polarity, tracker) run outside it. A trial that
+raises is a recorded failure with the exception's message; the job goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+from omegaconf import MISSING
+
+from yodo.errors import ArtifactError, ConfigError, YodoError, require
+from yodo.io import atomic_write_text
+
+log = logging.getLogger("yodo.trials")
+LAYOUTS = ("open", "wall")
+
+
+@dataclass
+class TrialsConfig:
+    method: str = MISSING  # ours | ours_no_tracking
+    task: str = MISSING
+    tolerance_mm: Optional[float] = None
+    instance: str = MISSING  # a test instance of the task's category
+    trials: int = 5
+    seed: int = 0
+    obstacle: bool = False  # the layout with the wall (paper Fig. 5d)
+    assets_dir: str = "results/assets"
+    nunocs_dir: str = "results/nunocs"
+    demo: str = MISSING  # the parsed demo (parsed.npz of rule parse_demo)
+    out: str = MISSING
+    record_video: bool = False  # a GIF per trial beside out: gray view, tracked box, sub-goal
+
+
+def validate(cfg: TrialsConfig) -> None:
+    from yodo.sim.oracle_stage import validate_setting
+    from yodo.trials.methods import method
+
+    method(cfg.method)
+    validate_setting(cfg.task, cfg.tolerance_mm)
+    require(cfg.trials >= 1, "trials", f"must be >= 1, got {cfg.trials}")
+
+
+def layout(obstacle: bool) -> str:
+    return LAYOUTS[int(bool(obstacle))]
+
+
+def setting_name(tolerance_mm, obstacle: bool) -> str:
+    """The folder of a setting's records: ``<tolerance or none>_<layout>``."""
+    tol = "none" if tolerance_mm is None else f"{float(tolerance_mm):g}"
+    return f"{tol}_{layout(obstacle)}"
+
+
+def placement_seed(seed: int, task: str, tolerance_mm, obstacle: bool, instance: str,
+                   k: int) -> int:
+    """The env's reset seed of trial k of a setting: the same for every method."""
+    key = zlib.crc32(f"{task}|{setting_name(tolerance_mm, obstacle)}|{instance}".encode())
+    return int(np.random.SeedSequence([seed, key, k]).generate_state(1)[0] % 2**31)
+
+
+class _Truth:
+    """A control listener of the harness: the object's true pose at each control step, to
+    score the tracker's estimates against."""
+
+    def __init__(self, env):
+        self.env, self.t, self.box = env, [], []
+
+    def __call__(self) -> None:
+        from yodo.sim.cell_start import true_box
+
+        self.t.append(self.env.elapsed_s)
+        self.box.append(true_box(self.env))
+
+    def at(self, t: float) -> np.ndarray:
+        i = int(np.clip(np.searchsorted(self.t, t - 1e-9), 0, len(self.t) - 1))
+        return self.box[i]
+
+
+def _tracker_errors(env, policy, truth: _Truth) -> dict:
+    """The tracker's estimates against the truth: over every frame, and at the last frame
+    before the keypose and before the release (where the in-hand pose decides the insertion)."""
+    from yodo.sim.cell_start import box_errors
+
+    tracked = getattr(policy, "tracked", None)
+    if not tracked or not truth.t:
+        return {}
+    errs = [box_errors(env, T, truth.at(t)) for t, T in tracked]
+    out = dict(tracker_frames=len(errs),
+               tracker_err_mm_median=float(np.median([e["trans_err_mm"] for e in errs])))
+    times = np.array([t for t, _ in tracked])
+    for mark, t in getattr(policy, "marks", {}).items():
+        i = int(np.searchsorted(times, t + 1e-9)) - 1
+        if i >= 0:
+            out[f"tracker_err_mm_{mark}"] = errs[i]["trans_err_mm"]
+            out[f"tracker_lateral_err_mm_{mark}"] = errs[i]["lateral_err_mm"]
+            out[f"tracker_err_deg_{mark}"] = errs[i]["rot_err_deg"]
+    return out
+
+
+def _start_errors(env, policy, truth: _Truth) -> dict:
+    from yodo.sim.cell_start import box_errors
+
+    look = getattr(policy, "look", None)
+    if look is None or not truth.box:
+        return {}
+    e = box_errors(env, look.start.world_T_box, truth.box[0])
+    out = dict(start_rot_err_deg=e["rot_err_deg"], start_trans_err_mm=e["trans_err_mm"],
+               start_lateral_err_mm=e["lateral_err_mm"])
+    if not e["flip_symmetric"]:
+        out["start_polarity_ok"] = not e["turned_over"]
+    return out
+
+
+class Setting:
+    """One (method, task, tolerance, layout, instance): the env and the method's models."""
+
+    def __init__(self, cfg: TrialsConfig):
+        from yodo.nunocs.infer import load_model
+        from yodo.policy.reprojection import DemoTrajectory
+        from yodo.sim.oracle_stage import TOLERANCE_FREE_TASKS, make_env
+        from yodo.trials.methods import method
+
+        self.cfg = cfg
+        self.factory = method(cfg.method)
+        self.demo = DemoTrajectory.load(cfg.demo, task=cfg.task)
+        self.env = make_env(cfg.task, assets_dir=cfg.assets_dir, obstacle=cfg.obstacle)
+        category = self.env.category
+        self.nunocs = load_model(Path(cfg.nunocs_dir) / category / "model.pt")
+        if self.nunocs.category != category:
+            self.env.close()
+            raise YodoError(f"the NUNOCS model {self.nunocs.path} is of category "
+                            f"{self.nunocs.category!r}, not {category!r} ({cfg.task})")
+        inst = self.env._instances.get(cfg.instance)
+        if inst is None or inst["split"] != "test":
+            tests = sorted(n for n, e in self.env._instances.items() if e["split"] == "test")
+            raise ConfigError("instance", f"{cfg.instance!r} is not a test instance of "
+                              f"{category}; test instances: {', '.join(tests)}")
+        self.options = dict(instance=cfg.instance)
+        if cfg.task not in TOLERANCE_FREE_TASKS:
+            self.options["clearance_mm"] = cfg.tolerance_mm
+        self._meshes = {}
+
+    def models(self):
+        import trimesh
+
+        from yodo.policy.yodo_policy import Models
+
+        rec = self.env.episode.receptacle  # its CAD model, kind and parameters: not its pose
+        if rec["name"] not in self._meshes:
+            path = self.env._root / rec["mesh"]
+            if not path.is_file():
+                raise ArtifactError(f"missing receptacle mesh {path} (produced by rule 'assets')")
+            self._meshes[rec["name"]] = trimesh.load(path, force="mesh")
+        return Models(self.nunocs, self.demo, self._meshes[rec["name"]], rec["kind"],
+                      rec["params"])
+
+    def trial(self, k: int) -> dict:
+        from yodo.planning.motion import MotionFailure
+        from yodo.policy.yodo_policy import Cell
+        from yodo.sim.recording import CameraSampler
+
+        cfg, env = self.cfg, self.env
+        seed = placement_seed(cfg.seed, cfg.task, cfg.tolerance_mm, cfg.obstacle, cfg.instance, k)
+        env.reset(seed=seed, options=self.options)
+        truth = _Truth(env)
+        truth()  # the scene as the first frame shows it
+        env.control_listeners.append(truth)
+        cell = Cell(env.observe, env.command, 1.0 / env.task.cell.control_hz, env.background_depth())
+        policy = None
+        sampler = None
+        ok, reason, detail = False, "", ""
+        t0, sim0 = time.perf_counter(), env.elapsed_s
+        try:
+            policy = self.factory(cell, self.models(), cfg.task, seed)
+            if cfg.record_video:
+                sampler = CameraSampler(env, extra=lambda: _drawn(policy)).__enter__()
+            with env.policy_step():
+                policy.run()
+            env.hold(env.task.settle_s)
+            ok, reason = env.verdict()
+        except MotionFailure as failure:
+            reason, detail = env.blame(failure.reason, str(failure))
+        except YodoError as e:
+            perception = policy is None or policy.phase == "perception"
+            reason, detail = env.blame("perception_failed" if perception else "exception", str(e))
+        except Exception as e:  # a trial that raises is a failure of the method, not the job's
+            reason, detail = env.blame("exception", f"{type(e).__name__}: {e}")
+        finally:
+            env.control_listeners.remove(truth)
+            if sampler is not None:
+                sampler.__exit__(None, None, None)
+        record = dict(
+            method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
+            layout=layout(cfg.obstacle), instance=cfg.instance, trial=k, seed=seed,
+            receptacle=env.episode.receptacle["name"], success=bool(ok),
+            failure_reason=None if ok else reason, failure_detail=detail,
+            sim_s=env.elapsed_s - sim0, wall_s=time.perf_counter() - t0)
+        if policy is not None:
+            record.update(stopped_phase=policy.phase, subgoal=int(policy.subgoal),
+                          subgoals=len(self.demo.subgoals), phases=policy.timings,
+                          last_inch_s=policy.last_inch_s,
+                          **_start_errors(env, policy, truth),
+                          **_tracker_errors(env, policy, truth))
+        if sampler is not None:
+            record["video"] = str(_write_video(sampler, Path(cfg.out), k))
+        return record
+
+
+def _drawn(policy) -> tuple:
+    """What a trial's video draws at a frame: the tracked box and the sub-goal's box."""
+    look = getattr(policy, "look", None)
+    if look is None:
+        return None
+    tracked = policy.tracked[-1][1] if policy.tracked else look.start.world_T_box
+    goal = look.targets[max(policy.subgoal, 0)] if policy.subgoal >= 0 else None
+    return tracked, goal, np.asarray(look.start.extents)
+
+
+def _write_video(sampler, out: Path, k: int) -> Path:
+    from yodo.trials.video import write_gif
+
+    path = out.parent / f"{out.stem}_videos" / f"trial{k}.gif"
+    return write_gif(path, sampler.rows)
+
+
+def run_trials(cfg: TrialsConfig) -> list[dict]:
+    from yodo.sim.oracle_stage import frozen_heap
+
+    setting = Setting(cfg)
+    records = []
+    try:
+        with frozen_heap():
+            for k in range(cfg.trials):
+                r = setting.trial(k)
+                records.append(r)
+                log.info("%s %s %s %s trial %d/%d: %s%s (%.1f s sim, %.1f s wall)", cfg.method,
+                         cfg.task, setting_name(cfg.tolerance_mm, cfg.obstacle), cfg.instance,
+                         k + 1, cfg.trials, "success" if r["success"] else "failure",
+                         "" if r["success"] else f" ({r['failure_reason']}: {r['failure_detail'][:200]})",
+                         r["sim_s"], r["wall_s"])
+    finally:
+        setting.env.close()
+    return records
+
+
+def run_stage(cfg: TrialsConfig) -> None:
+    records = run_trials(cfg)
+    atomic_write_text(cfg.out, "".join(json.dumps(r) + "\n" for r in records))
+    log.info("%s %s %s %s: %d/%d -> %s", cfg.method, cfg.task,
+             setting_name(cfg.tolerance_mm, cfg.obstacle), cfg.instance,
+             sum(r["success"] for r in records), len(records), cfg.out)
+
+
+def read_records(path: str | Path) -> list[dict]:
+    """One setting's records; a missing or corrupt file names the rule that writes it."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"missing trial records {path} (produced by rule 'trials')")
+    try:
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ArtifactError(f"corrupt trial records {path}: {e} (rerun rule 'trials')") from None
