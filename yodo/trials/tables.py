@@ -37,6 +37,7 @@ def validate(cfg: TablesConfig) -> None:
 def records_frame(paths) -> pd.DataFrame:
     rows = [r for p in paths for r in read_records(p)]
     df = pd.DataFrame(rows)
+    df["success"] = df["success"].astype(bool)
     df["tolerance"] = df["tolerance_mm"].map(lambda t: "" if pd.isna(t) else f"{t:g} mm")
     return df
 

@@ -1,0 +1,124 @@
+import json
+
+import pytest
+
+from tests.conftest import run_yodo
+from yodo.errors import ArtifactError, ConfigError, YodoError
+from yodo.trials.runner import Setting, TrialsConfig, placement_seed, read_records, run_stage, validate
+
+
+@pytest.fixture
+def cfg(assets_dir, gear_nunocs_dir, gear_parsed_demo, tmp_path):
+    return TrialsConfig(method="ours", task="gear_insertion", tolerance_mm=5.0, instance="gear3",
+                        trials=1, assets_dir=str(assets_dir), nunocs_dir=str(gear_nunocs_dir),
+                        demo=str(gear_parsed_demo / "parsed.npz"), out=str(tmp_path / "gear3.jsonl"))
+
+
+def test_placements_depend_on_the_setting_and_trial_alone():
+    a = placement_seed(0, "gear_insertion", 0.5, False, "gear3", 2)
+    assert a == placement_seed(0, "gear_insertion", 0.5, False, "gear3", 2)  # any method
+    others = {placement_seed(0, "gear_insertion", 0.5, False, "gear3", 3),
+              placement_seed(0, "gear_insertion", 0.1, False, "gear3", 2),
+              placement_seed(0, "gear_insertion", 0.5, True, "gear3", 2),
+              placement_seed(0, "gear_insertion", 0.5, False, "gear4", 2),
+              placement_seed(1, "gear_insertion", 0.5, False, "gear3", 2)}
+    assert a not in others and len(others) == 5
+
+
+def test_a_gear_trial_runs_end_to_end_and_again_the_same(cfg):
+    run_stage(cfg)
+    (first,) = read_records(cfg.out)
+    for key in ("success", "failure_reason", "seed", "instance", "tolerance_mm", "layout",
+                "phases", "last_inch_s", "start_rot_err_deg", "start_trans_err_mm", "subgoal"):
+        assert key in first, key
+    assert set(first["phases"]) == {"perception", "grasp", "planning", "catbc"}
+    assert first["layout"] == "open" and first["instance"] == "gear3"
+    assert first["start_trans_err_mm"] < 20.0  # the smoke model: a rough start, still on the gear
+    if first["success"]:
+        assert first["failure_reason"] is None and first["last_inch_s"] > 0
+    # Deterministic: the same placement, motions and outcome on a second run.
+    setting = Setting(cfg)
+    try:
+        again = setting.trial(0)
+    finally:
+        setting.env.close()
+    for key in ("seed", "success", "failure_reason", "sim_s", "subgoal", "start_rot_err_deg"):
+        assert again[key] == first[key], key
+
+
+def _policy(run):
+    class Policy:
+        phase, subgoal, timings, last_inch_s, look, tracked, marks = "grasp", 0, {}, None, None, [], {}
+
+        def __init__(self, cell, models, task, seed):
+            self.cell = cell
+
+        def run(self):
+            run(self)
+
+    return Policy
+
+
+def test_reading_the_truth_inside_a_trial_is_a_recorded_failure(cfg, monkeypatch):
+    import yodo.trials.methods as methods
+
+    def peek(policy):  # the env behind the camera is at hand; its truth is not
+        policy.cell.observe.__self__.object_pose
+
+    monkeypatch.setitem(methods.METHODS, "ours", _policy(peek))
+    setting = Setting(cfg)
+    try:
+        record = setting.trial(0)
+    finally:
+        setting.env.close()
+    assert not record["success"] and record["failure_reason"] == "exception"
+    assert "object_pose" in record["failure_detail"]
+
+
+def test_a_trial_that_raises_does_not_take_the_job_down(cfg, monkeypatch):
+    import yodo.trials.methods as methods
+
+    def boom(policy):
+        raise RuntimeError("the gripper driver crashed")
+
+    monkeypatch.setitem(methods.METHODS, "ours", _policy(boom))
+    cfg.trials = 2
+    run_stage(cfg)
+    records = read_records(cfg.out)
+    assert len(records) == 2
+    assert all(r["failure_reason"] == "exception" and "driver crashed" in r["failure_detail"]
+               for r in records)
+
+
+def test_bad_settings_get_one_clear_error(cfg, tmp_path):
+    with pytest.raises(ConfigError, match="unknown method 'kpam3'"):
+        validate(TrialsConfig(**{**cfg.__dict__, "method": "kpam3"}))
+    with pytest.raises(ConfigError, match="clearance"):
+        validate(TrialsConfig(**{**cfg.__dict__, "tolerance_mm": None}))
+    with pytest.raises(ArtifactError, match="parse_demo"):
+        Setting(TrialsConfig(**{**cfg.__dict__, "demo": str(tmp_path / "none.npz")}))
+    with pytest.raises(ConfigError, match="not a test instance"):
+        Setting(TrialsConfig(**{**cfg.__dict__, "instance": "gear_train01"}))
+
+
+def test_a_demo_of_another_task_is_refused(cfg):
+    with pytest.raises(YodoError, match="is of gear_insertion, not battery_standing"):
+        Setting(TrialsConfig(**{**cfg.__dict__, "task": "battery_standing", "tolerance_mm": None,
+                                "instance": "battery3"}))
+
+
+def test_the_cli_names_a_bad_method_in_one_line(cfg):
+    r = run_yodo("trials", "method=kpam3", "task=gear_insertion", "tolerance_mm=0.5",
+                 "instance=gear3", f"demo={cfg.demo}", f"out={cfg.out}")
+    assert r.returncode != 0 and "unknown method 'kpam3'" in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1, r.stderr
+
+
+def test_corrupt_records_name_the_rule(tmp_path):
+    bad = tmp_path / "x.jsonl"
+    bad.write_text('{"success": true}\n{not json\n')
+    with pytest.raises(ArtifactError, match="rule 'trials'"):
+        read_records(bad)
+    good = tmp_path / "y.jsonl"
+    good.write_text(json.dumps({"success": True}) + "\n")
+    assert read_records(good) == [{"success": True}]
