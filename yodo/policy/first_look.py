@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from yodo.observation import Observation
+from yodo.observation import Frame, Observation
 from yodo.perception.cloud import rigid
 from yodo.perception.receptacle_pose import estimate_receptacle_pose
 from yodo.policy.grasp import grasp_poses
@@ -46,7 +46,10 @@ def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nun
     targets_rec, anchors = virtual_trajectory(demo, box_points(start), start.pose.nunocs,
                                               transfer=transfer, test_extents=start.extents)
     frame = robot_free(obs, masker)
-    rec = estimate_receptacle_pose(frame, receptacle_mesh, receptacle_kind,
+    # Without the test object: a cell lying beside a tray has nearly the footprint of a wall.
+    others = Frame(frame.gray, np.where(start.segment.mask, 0.0, frame.depth).astype(np.float32),
+                   frame.segmentation, frame.intrinsics, frame.world_T_camera, frame.timestamp_s)
+    rec = estimate_receptacle_pose(others, receptacle_mesh, receptacle_kind,
                                    near_world=near_receptacle,
                                    segmentation=cfg.segmentation).world_T_receptacle
     half = np.asarray(start.extents) / 2

@@ -61,7 +61,7 @@ def layout(obstacle: bool) -> str:
 
 def setting_name(tolerance_mm, obstacle: bool) -> str:
     """The folder of a setting's records: ``<tolerance or none>_<layout>``."""
-    tol = "none" if tolerance_mm is None else f"{float(tolerance_mm):g}"
+    tol = "none" if tolerance_mm is None else str(float(tolerance_mm))
     return f"{tol}_{layout(obstacle)}"
 
 
