@@ -98,5 +98,18 @@ def test_smoke_dag_runs_end_to_end(workdir):
     assert (demo / "parse.png").stat().st_size > 0
     for rule in ("record_demo", "parse_demo", "score_demo"):
         assert (results / "logs" / rule / "gear_insertion_human_naive.log").exists()
+    # One trial of the method per task, from the trial records to the tables.
+    for task, setting, instance in (("gear_insertion", "5.0_open", "gear3"),
+                                    ("battery_standing", "none_open", "battery3"),
+                                    ("battery_assembly", "none_open", "battery3")):
+        path = results / "trials" / "ours" / task / setting / f"{instance}.jsonl"
+        (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
+        assert record["task"] == task and record["instance"] == instance
+        assert isinstance(record["success"], bool) and "phases" in record, record
+        assert record["failure_reason"] != "exception", record["failure_detail"]
+    table = (results / "tables" / "trials.md").read_text()
+    for title in ("Gear insertion", "Battery standing", "Battery assembly"):
+        assert f"## {title}" in table
+    assert (results / "tables" / "trials.csv").exists()
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr

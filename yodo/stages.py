@@ -69,6 +69,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "sim": ("yodo.bench.sim:run", "real-time factor of the full cell (oracle episodes) and RRT* plan time, one core"),
     "receptacle": ("yodo.bench.receptacle:run", "receptacle pose from one depth image of the cell scene: mm and deg errors"),
     "demo": ("yodo.bench.demo:run", "demo recording (wall s per simulated s) and parsing (ms per frame), one core"),
+    "trials": ("yodo.bench.trials:run", "trials of a method in the cell, one core: wall s per trial (median, p90) and per phase"),
     "planner": ("yodo.bench.planner:run", "joint-space RRT*-family plan time and success around a wall, collision-check us, IK ms"),
 }
 

@@ -167,3 +167,27 @@ def estimate_receptacle_pose(frame: Frame, mesh: trimesh.Trimesh, kind: str, *,
         if flip:
             world_T_r = world_T_r @ np.diag([-1.0, -1.0, 1.0, 1.0])
     return ReceptaclePose(world_T_r, float(res.fitness), float(res.inlier_rmse), len(pick))
+
+
+def spring_end_first(points_world: np.ndarray, world_T_tray: np.ndarray, tray: dict) -> np.ndarray:
+    """Of the tray's two poses a half turn apart, the one with its spring (the coil and plate
+    that take a cell's negative end, on the -x inner end wall) at -x: the end of the cavity that
+    holds more of the scene's points above the floor, within the spring's free length of its end
+    wall. points_world: the scene without the robot and the object to be placed.
+
+    tray: the tray's manifest parameters (inner_length_mm, floor_thickness_mm, and the spring's
+    anchor_m, outer_diameter_m and free_length_m)."""
+    MM = 1e-3
+    spring = tray["spring"]
+    half_l = tray["inner_length_mm"] / 2 * MM
+    radius, height = spring["outer_diameter_m"] / 2, spring["anchor_m"][2]
+    reach = spring["free_length_m"]
+    p = transform(invert(world_T_tray), np.asarray(points_world, np.float64))
+    # Where the coil is at rest (it stands above the walls), a millimetre clear of the floor.
+    inside = ((np.abs(p[:, 1]) < radius + MM) & (p[:, 2] > tray["floor_thickness_mm"] * MM + MM)
+              & (np.abs(p[:, 2] - height) < radius + MM))
+    near = inside & (p[:, 0] < -half_l + reach) & (p[:, 0] > -half_l)
+    far = inside & (p[:, 0] > half_l - reach) & (p[:, 0] < half_l)
+    if far.sum() > near.sum():
+        return world_T_tray @ np.diag([-1.0, -1.0, 1.0, 1.0])
+    return world_T_tray

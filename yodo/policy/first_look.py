@@ -13,8 +13,8 @@ import numpy as np
 import trimesh
 
 from yodo.observation import Frame, Observation
-from yodo.perception.cloud import rigid
-from yodo.perception.receptacle_pose import estimate_receptacle_pose
+from yodo.perception.cloud import backproject, check_depth, rigid, transform
+from yodo.perception.receptacle_pose import estimate_receptacle_pose, spring_end_first
 from yodo.policy.grasp import grasp_poses
 from yodo.policy.observe import ObserveConfig, StartEstimate, estimate_start, robot_free
 from yodo.policy.reprojection import DemoTrajectory, virtual_trajectory
@@ -33,8 +33,8 @@ class FirstLook:
 
 def box_points(start: StartEstimate) -> np.ndarray:
     """The test object's observed points in its estimated box frame."""
-    p = start.pose
-    return (p.points - p.t) @ p.R
+    T = start.world_T_box
+    return (start.segment.points_world - T[:3, 3]) @ T[:3, :3]
 
 
 def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nunocs_model,
@@ -52,6 +52,10 @@ def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nun
     rec = estimate_receptacle_pose(others, receptacle_mesh, receptacle_kind,
                                    near_world=near_receptacle,
                                    segmentation=cfg.segmentation).world_T_receptacle
+    if tray is not None:  # a tray is half-turn symmetric but for its spring
+        pts, _ = backproject(check_depth(others.depth, others.intrinsics), others.intrinsics)
+        rec = spring_end_first(transform(np.asarray(others.world_T_camera, np.float64), pts), rec,
+                               tray)
     half = np.asarray(start.extents) / 2
     grasps = grasp_poses(task, start.world_T_box, np.array([-half, half]), spec, tray=tray)
     obstacles = perceive_obstacles(frame, receptacle_mesh=receptacle_mesh, world_T_receptacle=rec,

@@ -28,6 +28,9 @@ class ObserveConfig:
     max_object_height_m: float = 0.07
     robot_front_tol_m: float = 0.001
     robot_margin_m: float = 0.001
+    # Re-centre NUNOCS's box of a lying object on its axis from the observed points
+    # (``centre_on_axis``).
+    centre_on_axis: bool = True
 
 
 @dataclass
@@ -51,6 +54,46 @@ def robot_free(obs: Observation, masker) -> Frame:
                  frame.segmentation, K, frame.world_T_camera, frame.timestamp_s)
 
 
+def centre_on_axis(points_world: np.ndarray, world_T_box: np.ndarray, *,
+                   lying_deg: float = 20.0, wall_fraction: float = 0.6) -> np.ndarray:
+    """world_T_box moved onto the axis of a lying solid of revolution as its points show it.
+
+    Every instance of the categories is a solid of revolution about its z (the NUNOCS
+    symmetry). Of a cell on its side the camera sees the upper half of its cylinder, and NUNOCS
+    puts the axis 2.2 mm (median; p90 3.6 mm) off across it, towards what it sees. The axis
+    is where a circle fitted to the wall's points in the cross-section plane has its centre
+    (the points of the middle ``wall_fraction`` of the length: the ends and the nub are no
+    wall); along it, the centre is midway between the points' extremes. A gear on its face is
+    left as NUNOCS has it: the centroid of its top face, weighted by pixel area, was 0.41 mm
+    off its axis (median, 14 cell starts) where NUNOCS is 0.18.
+    """
+    T = np.array(world_T_box, np.float64)
+    axis, c = T[:3, 2], T[:3, 3]
+    if abs(axis[2]) > np.sin(np.radians(lying_deg)):
+        return T
+    pts = np.asarray(points_world, np.float64)
+    s = (pts - c) @ axis
+    lo, hi = np.percentile(s, [0.5, 99.5])
+    mid = (lo + hi) / 2
+    wall = pts[np.abs(s - mid) < wall_fraction * (hi - lo) / 2]
+    if len(wall) < 20:
+        return T
+    # The axis' direction: the wall's principal direction (its sign, the polarity, NUNOCS's).
+    u = np.linalg.svd(wall - wall.mean(0), full_matrices=False)[2][0]
+    axis = u if u @ axis >= 0 else -u
+    e1 = np.cross([0.0, 0.0, 1.0], axis)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    a, b = (wall - c) @ e1, (wall - c) @ e2
+    # Kasa's algebraic circle fit: a^2 + b^2 + D a + E b + F = 0, least squares.
+    D, E, _ = np.linalg.lstsq(np.c_[a, b, np.ones_like(a)], -(a ** 2 + b ** 2), rcond=None)[0]
+    T[:3, 3] = c + axis * mid - e1 * D / 2 - e2 * E / 2
+    x = T[:3, 0] - axis * (T[:3, 0] @ axis)
+    x /= np.linalg.norm(x)
+    T[:3, :3] = np.c_[x, np.cross(axis, x), axis]
+    return T
+
+
 def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model, masker,
                    cfg: ObserveConfig | None = None) -> StartEstimate:
     from yodo.nunocs.infer import predict
@@ -60,4 +103,7 @@ def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model,
     seg = object_on_table(frame, background_depth=background_depth, cfg=cfg.segmentation,
                           max_size_m=cfg.max_object_m, max_height_m=cfg.max_object_height_m)
     pose = predict(nunocs_model, seg.points_camera)
-    return StartEstimate(seg, pose, rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs))
+    world_T_box = rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs)
+    if cfg.centre_on_axis:
+        world_T_box = centre_on_axis(seg.points_world, world_T_box)
+    return StartEstimate(seg, pose, world_T_box)

@@ -125,6 +125,7 @@ class YodoPolicy:
         self.timings = {p: dict(sim_s=0.0, wall_s=0.0) for p in PHASES}
         self.last_inch_s = None  # simulated seconds from the keypose to the release
         self.marks = {}  # simulated time of the keypose ("keypose") and the release ("release")
+        self.beliefs = {}  # the object's pose (world_T_box) the policy acts on, at each mark
         self.tracked: list[tuple[float, np.ndarray]] = []  # (frame time, world_T_box) per result
         self._tracker = None
         self._hand_T_box = None  # the hold: tcp_T_box
@@ -199,10 +200,10 @@ class YodoPolicy:
         self._enter("planning")
         self.motion.move_free(self.arm.fk(key_q), self._attached_world(), key_q)
         self._enter("catbc")
-        self.marks["keypose"] = self._now
+        self._mark("keypose")
         self._catbc(subgoals)
         self.motion.hold(cfg.arrive_s)
-        self.marks["release"] = self._now
+        self._mark("release")
         self.last_inch_s = self._now - self.marks["keypose"]
         self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self.motion.q)
@@ -224,6 +225,10 @@ class YodoPolicy:
             outside = np.linalg.norm(np.maximum(local, 0.0), axis=1)
             near.append(outside.min() < self.cfg.near_m)
         return np.array(near)
+
+    def _mark(self, name: str) -> None:
+        self.marks[name] = self._now
+        self.beliefs[name] = self.arm.fk(self.motion.q) @ self._hand_T_box
 
     def _attached_world(self) -> CollisionChecker:
         checker = CollisionChecker(self.arm, self._world.obstacles, margin_m=0.005)

@@ -111,6 +111,20 @@ def _tracker_errors(env, policy, truth: _Truth) -> dict:
     return out
 
 
+def _belief_errors(env, policy, truth: _Truth) -> dict:
+    """The object's pose the policy acted on (the hand's kinematics and its estimate of the
+    hold) against the truth, at the keypose and at the release."""
+    from yodo.sim.cell_start import box_errors
+
+    out = {}
+    for mark, T in getattr(policy, "beliefs", {}).items():
+        e = box_errors(env, T, truth.at(policy.marks[mark]))
+        out[f"inhand_err_mm_{mark}"] = e["trans_err_mm"]
+        out[f"inhand_lateral_err_mm_{mark}"] = e["lateral_err_mm"]
+        out[f"inhand_err_deg_{mark}"] = e["rot_err_deg"]
+    return out
+
+
 def _start_errors(env, policy, truth: _Truth) -> dict:
     from yodo.sim.cell_start import box_errors
 
@@ -214,7 +228,8 @@ class Setting:
                           subgoals=len(self.demo.subgoals), phases=policy.timings,
                           last_inch_s=policy.last_inch_s,
                           **_start_errors(env, policy, truth),
-                          **_tracker_errors(env, policy, truth))
+                          **_tracker_errors(env, policy, truth),
+                          **_belief_errors(env, policy, truth))
         if sampler is not None:
             record["video"] = str(_write_video(sampler, Path(cfg.out), k))
         return record

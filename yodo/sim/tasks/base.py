@@ -208,11 +208,11 @@ class YodoTaskEnv(BaseEnv):
         self.episode.world_T_receptacle = world_T_receptacle
         self.episode.world_T_object0 = world_T_object
         self.agent.place(HOME_QPOS, self.agent.spec.half_stroke_m)
+        self.extra_visuals = {}
         self._initialize_task_extras()
         self._last_command = None
         self._drive_targets = None  # what command() last wrote (step() writes its own)
         self._camera = None  # a new scene: the camera is rebuilt on the next observe()
-        self.extra_visuals = {}
         self.collision: dict | None = None  # the first hard push of the arm on the cell
         self._control_steps = 0  # since reset, as ManiSkill's elapsed_steps (a tensor)
         self._collision_period = max(1, round(COLLISION_CHECK_PERIOD_S * self.task.cell.control_hz))

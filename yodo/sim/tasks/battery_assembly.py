@@ -32,6 +32,7 @@ SPRING_TILT_LIMIT_DEG = 15.0
 INSIDE_TOLERANCE_M = 0.5e-3
 PLATE_THICKNESS_M = 1e-3
 PLATE_MASS_KG = 2e-3
+SPRING_TURNS = 6
 
 
 def lateral_rate(spring: dict) -> float:
@@ -150,6 +151,31 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         target = sapien.Pose([s["free_length_m"], 0.0, 0.0])
         drive.set_drive_target(target)
         self._spring_drive = drive
+        self._spring_visuals(tray @ anchor)
+
+    def _spring_visuals(self, world_T_anchor: np.ndarray) -> None:
+        """The camera sees the spring as a real cell's would: its plate, and its coil as
+        ``SPRING_TURNS`` rings spaced evenly between the end wall and the plate (so they close up
+        as it compresses). Only the plate is physics."""
+        import trimesh
+
+        s = self.spring
+        ring = trimesh.creation.annulus(r_min=s["outer_diameter_m"] / 2 - s["wire_diameter_m"],
+                                        r_max=s["outer_diameter_m"] / 2,
+                                        height=s["wire_diameter_m"])
+        ring.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+        plate = trimesh.creation.box([PLATE_THICKNESS_M, s["outer_diameter_m"], s["outer_diameter_m"]])
+        self.extra_visuals["spring_plate"] = (plate, lambda: sapien_pose_matrix(self.spring_plate))
+
+        def turn(k: int):
+            def world_T():
+                T = world_T_anchor.copy()
+                T[:3, 3] += (sapien_pose_matrix(self.spring_plate)[:3, 3] - T[:3, 3]) * k / SPRING_TURNS
+                return T
+            return world_T
+
+        for k in range(1, SPRING_TURNS):
+            self.extra_visuals[f"spring_turn{k}"] = (ring, turn(k))
 
     @ground_truth
     def spring_state(self) -> dict:

@@ -1,0 +1,68 @@
+"""`yodo bench trials`: trials of a method in the cell on one core, perception included.
+
+Figures: ``trial_wall_s_median`` and ``trial_wall_s_p90`` over the trials, the median wall and
+simulated seconds of each phase (perception, grasp, planning, catbc), the median last-inch time
+and the success rate. Trials: ``per_task`` on each task (gear insertion at 0.5 mm), on the test
+instances in turn, placements as the trials stage seeds them.
+
+Args: results=DIR (default results: the pipeline's assets, NUNOCS models and parsed demos),
+method=ours|ours_no_tracking, per_task=N (default 3), seed=N, demo_strategy=human_naive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from yodo.bench.options import parse
+
+DEFAULTS = dict(results="results", method="ours", per_task=3, seed=0, demo_strategy="human_naive")
+SETTINGS = (("gear_insertion", 0.5), ("battery_standing", None), ("battery_assembly", None))
+
+
+def run(args: list[str]) -> dict:
+    from yodo.cores import pin_one_core
+
+    pin_one_core(0)  # before Open3D loads (yodo.cores)
+    import torch
+
+    from yodo.trials.methods import method
+    from yodo.trials.runner import Setting, TrialsConfig
+
+    opts, _ = parse(args, DEFAULTS, minimum=dict(per_task=1))
+    method(opts["method"])
+    torch.set_num_threads(1)
+    root = opts["results"]
+    records = []
+    for task, tol in SETTINGS:
+        probe = TrialsConfig(method=opts["method"], task=task, tolerance_mm=tol, instance="",
+                             demo=f"{root}/demos/{task}/{opts['demo_strategy']}/parsed.npz",
+                             assets_dir=f"{root}/assets", nunocs_dir=f"{root}/nunocs", out="")
+        from yodo.sim.oracle_stage import make_env
+
+        env = make_env(task, assets_dir=probe.assets_dir)
+        tests = sorted(n for n, e in env._instances.items() if e["split"] == "test")
+        env.close()
+        for k in range(opts["per_task"]):
+            cfg = TrialsConfig(**{**probe.__dict__, "instance": tests[k % len(tests)]})
+            setting = Setting(cfg)
+            try:
+                records.append(setting.trial(k // len(tests)))
+            finally:
+                setting.env.close()
+    wall = np.array([r["wall_s"] for r in records])
+    phases = {p: dict(wall_s_median=float(np.median([r["phases"][p]["wall_s"] for r in records
+                                                     if "phases" in r and p in r["phases"]] or [0])),
+                      sim_s_median=float(np.median([r["phases"][p]["sim_s"] for r in records
+                                                    if "phases" in r and p in r["phases"]] or [0])))
+              for p in ("perception", "grasp", "planning", "catbc")}
+    inch = [r["last_inch_s"] for r in records if r.get("last_inch_s") is not None]
+    return dict(method=opts["method"], trials=len(records),
+                trial_wall_s_median=float(np.median(wall)),
+                trial_wall_s_p90=float(np.percentile(wall, 90)),
+                trial_sim_s_median=float(np.median([r["sim_s"] for r in records])),
+                phases=phases, last_inch_s_median=float(np.median(inch)) if inch else None,
+                success_rate=float(np.mean([r["success"] for r in records])),
+                per_task={t: [dict(instance=r["instance"], success=r["success"],
+                                   failure_reason=r["failure_reason"], wall_s=round(r["wall_s"], 2))
+                              for r in records if r["task"] == t] for t, _ in SETTINGS},
+                cores=1)
