@@ -40,16 +40,29 @@ def symmetric_goals(goal: np.ndarray, *, step_deg: float = 5.0, flip: bool = Fal
     return np.stack(out)
 
 
-def by_distance(goals: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """Indices of goals, nearest current's orientation first (ties by index)."""
-    angle = [rotation_angle_deg(current[:3, :3].T @ g[:3, :3]) for g in goals]
-    return np.argsort(np.round(angle, 7), kind="stable")
+def by_distance(goals: np.ndarray, current: np.ndarray, *, hand_T_box: np.ndarray | None = None,
+                upright_step_deg: float = 5.0) -> np.ndarray:
+    """Indices of goals, nearest current's orientation first (ties by index).
+
+    With hand_T_box (the hold), goals whose hand stands most upright come first (its tilt
+    from straight down, in ``upright_step_deg`` bins), then the nearest: of a lying cell's turns
+    about its axis the nearest may roll the hand, and a rolled hand dips a fingertip into the
+    tray's wall (a gear's or a standing cell's turns are about the vertical: they all tilt the
+    hand alike)."""
+    angle = np.round([rotation_angle_deg(current[:3, :3].T @ g[:3, :3]) for g in goals], 7)
+    if hand_T_box is None:
+        return np.argsort(angle, kind="stable")
+    down = np.array([(g[:3, :3] @ np.linalg.inv(hand_T_box)[:3, :3])[:, 2] @ [0, 0, -1.0]
+                     for g in goals])
+    tilt = np.floor(np.degrees(np.arccos(np.clip(down, -1, 1))) / upright_step_deg)
+    return np.lexsort((np.arange(len(goals)), angle, tilt))
 
 
-def choose_goal(goals: np.ndarray, current: np.ndarray, feasible: Callable[[np.ndarray], object]):
-    """(index, feasible's answer) of the nearest goal for which feasible(goal) answers (a
-    collision-free IK solution of the hand there, say), or None if none does."""
-    for i in by_distance(goals, current):
+def choose_goal(goals: np.ndarray, current: np.ndarray, feasible: Callable[[np.ndarray], object],
+                *, hand_T_box: np.ndarray | None = None):
+    """(index, feasible's answer) of the first goal in ``by_distance``'s order for which
+    feasible(goal) answers (a collision-free IK solution of the hand there, say), or None."""
+    for i in by_distance(goals, current, hand_T_box=hand_T_box):
         answer = feasible(goals[i])
         if answer is not None:
             return int(i), answer

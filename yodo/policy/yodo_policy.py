@@ -42,7 +42,7 @@ from yodo.policy.first_look import FirstLook, first_look
 from yodo.policy.observe import ObserveConfig
 from yodo.policy.reprojection import DemoTrajectory
 from yodo.robot.cell_urdf import GripperSpec
-from yodo.robot.collision import CollisionChecker, obstacles_from
+from yodo.robot.collision import CollisionChecker, Obstacle, obstacles_from
 from yodo.robot.kinematics import ArmModel, IKConfig
 
 PHASES = ("perception", "grasp", "planning", "catbc")
@@ -65,9 +65,12 @@ class YodoPolicyConfig:
     # Sub-goals whose way in is checked for IK when choosing among symmetric equivalents.
     path_checks: int = 8
     limit_room_rad: float = 0.1
+    contact_margin_m: float = 0.0005  # the hand from the receptacle's parts while in contact
     # A tracked sub-goal missed by more than this is steered to again from the new hold.
     servo_tolerance_m: float = 2e-4
-    servo_iterations: int = 3
+    servo_iterations: int = 1
+    # From the keypose on, the hold follows the tracker's change since the keypose.
+    track_last_inch: bool = True
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -96,6 +99,7 @@ class Models:
     receptacle_mesh: trimesh.Trimesh
     receptacle_kind: str
     receptacle_params: dict
+    receptacle_parts: list = field(default_factory=list)  # its convex collision parts (CAD)
 
 
 @functools.lru_cache(maxsize=2)
@@ -128,7 +132,9 @@ class YodoPolicy:
         self.beliefs = {}  # the object's pose (world_T_box) the policy acts on, at each mark
         self.tracked: list[tuple[float, np.ndarray]] = []  # (frame time, world_T_box) per result
         self._tracker = None
-        self._hand_T_box = None  # the hold: tcp_T_box
+        self._hand_T_box = None  # the hold the policy acts on: tcp_T_box
+        self._seen = None  # the tracker's latest usable hold
+        self._reference = None  # (the hold then, the tracker's hold then): see _refer
         self._pending = []  # tracker results not yet usable: (ready time, frame time, hold)
         self._next_frame_s = 0.0
         self._now = 0.0
@@ -141,7 +147,10 @@ class YodoPolicy:
         while self._pending and self._pending[0][0] <= self._now + 1e-9:
             _, _, hold = self._pending.pop(0)
             if hold is not None:
-                self._hand_T_box = hold
+                self._seen = hold
+                if self._reference is not None:
+                    base, seen_then = self._reference
+                    self._hand_T_box = base @ np.linalg.inv(seen_then) @ hold
         if self._tracker is not None and self._now >= self._next_frame_s - 1e-9:
             self._track()
 
@@ -154,8 +163,8 @@ class YodoPolicy:
         hold = None
         if not res.lost:
             self.tracked.append((obs.timestamp_s, res.pose))
-            if holding:  # the hold as this frame shows it, against the joints commanded then
-                hold = np.linalg.inv(self.arm.fk(self.motion.q)) @ res.pose
+            # The object against the hand as this frame shows it (the joints commanded then).
+            hold = np.linalg.inv(self.arm.fk(self.motion.q)) @ res.pose
         self._pending.append((self._now + self.cfg.tracker_latency_s, obs.timestamp_s, hold))
 
     def _enter(self, phase: str) -> None:
@@ -192,6 +201,13 @@ class YodoPolicy:
                                 opening=self.spec.half_stroke_m, seed=cfg.seed,
                                 planner_budget_s=cfg.planner_budget_s)
         self._world = CollisionChecker(self.arm, obstacles_from(look.obstacles), margin_m=0.005)
+        # In contact the object touches the receptacle by design; the hand must not: its
+        # parts (not their one hull, which fills a tray) and the table, at a finer margin.
+        rec = look.world_T_receptacle
+        self._contact = CollisionChecker(
+            self.arm, [o for o in self._world.obstacles if o.name == "table"]
+            + [Obstacle.convex(f"receptacle{i}", part, rec) for i, part in enumerate(m.receptacle_parts)],
+            margin_m=cfg.contact_margin_m)
         self._box_mesh = trimesh.creation.box(look.start.extents)
         self._near = self._near_receptacle(look)
 
@@ -200,6 +216,8 @@ class YodoPolicy:
         self._enter("planning")
         self.motion.move_free(self.arm.fk(key_q), self._attached_world(), key_q)
         self._enter("catbc")
+        if cfg.tracking and cfg.track_last_inch:
+            self._refer()
         self._mark("keypose")
         self._catbc(subgoals)
         self.motion.hold(cfg.arrive_s)
@@ -228,7 +246,10 @@ class YodoPolicy:
 
     def _mark(self, name: str) -> None:
         self.marks[name] = self._now
-        self.beliefs[name] = self.arm.fk(self.motion.q) @ self._hand_T_box
+        hand = self.arm.fk(self.motion.q)
+        self.beliefs[name] = hand @ self._hand_T_box
+        if self.cfg.tracking:  # what Ours-no-tracking would have believed here
+            self.beliefs[f"{name}_carried"] = hand @ self._carried
 
     def _attached_world(self) -> CollisionChecker:
         checker = CollisionChecker(self.arm, self._world.obstacles, margin_m=0.005)
@@ -256,19 +277,41 @@ class YodoPolicy:
                 break
         else:
             raise MotionFailure("planning_failed", "no grasp with a reachable goal")
+        self._carried = self._hand_T_box  # the pre-grasp estimate, carried rigidly by the hand
         self.motion.move_free(pre, world, pre_q.q)
         self.motion.move_line(grasp, cfg.speed_m_s)
+        if cfg.tracking:
+            self._refer()  # the object as the tracker sees it, the fingers still open
         self.motion.gripper(0.0, cfg.grasp_close_s)
+        if cfg.tracking:  # closing the fingers moves the object: how, the tracker says
+            self._fresh()
+            self._reference = None  # from here to the keypose the hold is held rigid
         lift = self.arm.fk(self.motion.q)
         lift[2, 3] += cfg.lift_height_m
         self.motion.move_line(lift, cfg.speed_m_s)
-        if cfg.tracking:  # the hold as the tracker sees it now (closing the fingers moves it)
-            self.motion.hold(1.0 / cfg.camera_rate_hz + cfg.tracker_latency_s)
+        if cfg.tracking:
             # The hold changed: the equivalent chosen for the expected hold may no longer do.
             again = self._goals(self._attached_world(), self.motion.q)
             if again is not None:
                 goals = again
         return goals
+
+    def _fresh(self) -> None:
+        """Hold still until a frame taken from now on has been tracked and is usable."""
+        cfg = self.cfg
+        self.motion.hold(1.0 / cfg.camera_rate_hz + cfg.tracker_latency_s)
+
+    def _refer(self) -> None:
+        """Take the tracker's hold from a fresh frame as the reference: from now on the hold
+        the policy acts on moves as the tracker's does, by its change since the reference.
+
+        The tracker's own in-hand pose is biased: on the gears at 0.5 mm, at the keypose it was
+        0.6 mm off across the shaft (median, 14 trials) where the pre-grasp estimate carried by
+        the hand was 0.2 mm off. What it gets right is how the object moves against the hand
+        over a short while: as the fingers close, and from the keypose through contact."""
+        self._fresh()
+        if self._seen is not None:
+            self._reference = (self._hand_T_box, self._seen)
 
     def _liftable(self, q) -> bool:
         lift = self.arm.fk(q)
@@ -309,7 +352,7 @@ class YodoPolicy:
                 q = step.q
             return sym, res.q
 
-        chosen = choose_goal(options, now, feasible)
+        chosen = choose_goal(options, now, feasible, hand_T_box=self._hand_T_box)
         if chosen is None:
             return None
         sym, key_q = chosen[1]
@@ -327,18 +370,22 @@ class YodoPolicy:
         lo, hi = self.arm.joint_limits
         room = cfg.limit_room_rad / 3
 
-        def reachable(goal):
+        def reachable(goal, clear=True):
             res = self.motion.ik(self._tcp(goal), self.motion.q)
             ok = res.success and np.all(res.q > lo + room) and np.all(res.q < hi - room)
-            return res if ok else None
+            return res if ok and not (clear and self._contact.in_collision(res.q)) else None
 
         for k in range(1, len(goals)):
             self.subgoal = k
             speed = cfg.insert_speed_m_s if self._near[k] else cfg.speed_m_s
             options = symmetric_goals(goals[k], step_deg=cfg.symmetry_step_deg)
             for _ in range(cfg.servo_iterations if cfg.tracking else 1):
-                chosen = choose_goal(options, self.arm.fk(self.motion.q) @ self._hand_T_box,
-                                     reachable)
+                now = self.arm.fk(self.motion.q) @ self._hand_T_box
+                # The hand clear of the receptacle where it can be, else as near as it goes.
+                hold = self._hand_T_box
+                chosen = (choose_goal(options, now, reachable, hand_T_box=hold)
+                          or choose_goal(options, now, lambda g: reachable(g, clear=False),
+                                         hand_T_box=hold))
                 if chosen is None:
                     raise MotionFailure("planning_failed", f"no reachable equivalent of sub-goal {k}")
                 goal = options[chosen[0]]

@@ -118,7 +118,7 @@ def _belief_errors(env, policy, truth: _Truth) -> dict:
 
     out = {}
     for mark, T in getattr(policy, "beliefs", {}).items():
-        e = box_errors(env, T, truth.at(policy.marks[mark]))
+        e = box_errors(env, T, truth.at(policy.marks[mark.removesuffix("_carried")]))
         out[f"inhand_err_mm_{mark}"] = e["trans_err_mm"]
         out[f"inhand_lateral_err_mm_{mark}"] = e["lateral_err_mm"]
         out[f"inhand_err_deg_{mark}"] = e["rot_err_deg"]
@@ -175,12 +175,13 @@ class Setting:
 
         rec = self.env.episode.receptacle  # its CAD model, kind and parameters: not its pose
         if rec["name"] not in self._meshes:
-            path = self.env._root / rec["mesh"]
-            if not path.is_file():
-                raise ArtifactError(f"missing receptacle mesh {path} (produced by rule 'assets')")
-            self._meshes[rec["name"]] = trimesh.load(path, force="mesh")
-        return Models(self.nunocs, self.demo, self._meshes[rec["name"]], rec["kind"],
-                      rec["params"])
+            paths = [self.env._root / rec["mesh"]] + [self.env._root / p for p in rec["collision"]]
+            for path in paths:
+                if not path.is_file():
+                    raise ArtifactError(f"missing receptacle mesh {path} (produced by rule 'assets')")
+            self._meshes[rec["name"]] = [trimesh.load(p, force="mesh") for p in paths]
+        mesh, *parts = self._meshes[rec["name"]]
+        return Models(self.nunocs, self.demo, mesh, rec["kind"], rec["params"], parts)
 
     def trial(self, k: int) -> dict:
         from yodo.planning.motion import MotionFailure
