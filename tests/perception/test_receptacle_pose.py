@@ -52,3 +52,17 @@ def test_no_depth_is_a_clear_error(built_assets):
         estimate_receptacle_pose(frame, mesh, "shaft")  # a bare table
     with pytest.raises(PerceptionError, match="kind"):
         estimate_receptacle_pose(frame, mesh, "funnel")
+
+
+def test_the_tray_is_turned_so_that_its_spring_is_at_minus_x():
+    from yodo.perception.receptacle_pose import spring_end_first
+
+    tray = dict(inner_length_mm=60.0, floor_thickness_mm=3.0,
+                spring=dict(free_length_m=0.016, outer_diameter_m=0.01, anchor_m=[-0.03, 0.0, 0.0115]))
+    world_T_tray = np.eye(4)
+    world_T_tray[:3, 3] = [0.5, 0.2, 0.0]
+    coil = np.c_[np.linspace(-0.029, -0.015, 40), np.zeros(40), np.full(40, 0.015)] + [0.5, 0.2, 0.0]
+    assert np.array_equal(spring_end_first(coil, world_T_tray, tray), world_T_tray)
+    mirrored = coil * [-1, 1, 1] + [1.0, 0, 0]  # the coil at the other end
+    turned = spring_end_first(mirrored, world_T_tray, tray)
+    assert np.allclose(turned[:3, :3], np.diag([-1.0, -1.0, 1.0])) and np.allclose(turned[:3, 3], world_T_tray[:3, 3])

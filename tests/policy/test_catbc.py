@@ -47,3 +47,13 @@ def test_an_impossible_step_is_refused():
 
     with pytest.raises(YodoError, match="symmetry step"):
         symmetric_goals(np.eye(4), step_deg=0.0)
+
+
+def test_an_upright_hand_comes_first_among_a_lying_objects_turns():
+    # A cell lying along x, held from above; its turns about its own axis roll the hand.
+    lying = _pose([0.0, np.pi / 2, 0.0])
+    hold = np.linalg.inv(np.diag([1.0, -1.0, -1.0, 1.0])) @ lying  # tcp_T_box: hand straight down
+    goals = symmetric_goals(lying, step_deg=10.0)
+    current = goals[3]  # the object now as the goal turned by 30 degrees: the hand rolled 30
+    order = by_distance(goals, current, hand_T_box=hold)
+    assert order[0] == 0 and by_distance(goals, current)[0] == 3

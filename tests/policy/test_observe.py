@@ -31,3 +31,24 @@ def test_the_first_look_finds_the_test_object_alone(assets_dir, task, instance):
                             max_size_m=cfg.max_object_m, max_height_m=cfg.max_object_height_m)
     finally:
         env.close()
+
+
+def test_a_lying_cylinder_is_recentred_on_its_axis():
+    import numpy as np
+
+    from yodo.policy.observe import centre_on_axis
+
+    # The upper half of a lying cylinder (r 7 mm, 50 mm along x), its axis 7 mm above the table.
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-0.025, 0.025, 4000)
+    a = rng.uniform(0.0, np.pi, 4000)
+    axis_at = np.array([0.5, 0.1, 0.007])
+    pts = axis_at + np.c_[s, 0.007 * np.cos(a), 0.007 * np.sin(a)]
+    guess = np.eye(4)
+    guess[:3, :3] = [[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]]  # z along the cell, the world x
+    guess[:3, 3] = axis_at + [0.002, 0.0025, 0.002]  # NUNOCS: millimetres off, towards the top
+    T = centre_on_axis(pts, guess)
+    assert np.linalg.norm(T[:3, 3] - axis_at) < 1e-4
+    assert T[:3, 2] @ [1.0, 0, 0] > 0.9999  # the polarity is kept
+    upright = np.eye(4)  # a gear on its face is left as it is
+    assert np.array_equal(centre_on_axis(pts, upright), upright)

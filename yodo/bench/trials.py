@@ -5,8 +5,10 @@ simulated seconds of each phase (perception, grasp, planning, catbc), the median
 and the success rate. Trials: ``per_task`` on each task (gear insertion at 0.5 mm), on the test
 instances in turn, placements as the trials stage seeds them.
 
-Args: results=DIR (default results: the pipeline's assets, NUNOCS models and parsed demos),
-method=ours|ours_no_tracking, per_task=N (default 3), seed=N, demo_strategy=human_naive.
+Args: results=DIR (default results: the pipeline's assets, NUNOCS models and parsed demos; or
+each apart: assets=DIR, nunocs=DIR, demos=DIR holding <task>/<strategy>/parsed.npz),
+method=ours|ours_no_tracking, per_task=N (default 3), seed=N, demo_strategy=human_naive,
+tasks=a,b (default all three).
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ import numpy as np
 
 from yodo.bench.options import parse
 
-DEFAULTS = dict(results="results", method="ours", per_task=3, seed=0, demo_strategy="human_naive")
+DEFAULTS = dict(results="results", assets="", nunocs="", demos="", method="ours", per_task=3,
+                seed=0, demo_strategy="human_naive",
+                tasks="gear_insertion,battery_standing,battery_assembly")
 SETTINGS = (("gear_insertion", 0.5), ("battery_standing", None), ("battery_assembly", None))
 
 
@@ -25,6 +29,8 @@ def run(args: list[str]) -> dict:
     pin_one_core(0)  # before Open3D loads (yodo.cores)
     import torch
 
+    from yodo.errors import ConfigError
+    from yodo.sim.oracle_stage import make_env
     from yodo.trials.methods import method
     from yodo.trials.runner import Setting, TrialsConfig
 
@@ -32,13 +38,19 @@ def run(args: list[str]) -> dict:
     method(opts["method"])
     torch.set_num_threads(1)
     root = opts["results"]
+    assets = opts["assets"] or f"{root}/assets"
+    nunocs = opts["nunocs"] or f"{root}/nunocs"
+    demos = opts["demos"] or f"{root}/demos"
+    tasks = [t for t in opts["tasks"].split(",") if t]
+    unknown = sorted(set(tasks) - {t for t, _ in SETTINGS})
+    if unknown or not tasks:
+        raise ConfigError("tasks", f"unknown tasks {unknown}; known: "
+                          f"{', '.join(t for t, _ in SETTINGS)}")
     records = []
-    for task, tol in SETTINGS:
+    for task, tol in [(t, tol) for t, tol in SETTINGS if t in tasks]:
         probe = TrialsConfig(method=opts["method"], task=task, tolerance_mm=tol, instance="",
-                             demo=f"{root}/demos/{task}/{opts['demo_strategy']}/parsed.npz",
-                             assets_dir=f"{root}/assets", nunocs_dir=f"{root}/nunocs", out="")
-        from yodo.sim.oracle_stage import make_env
-
+                             demo=f"{demos}/{task}/{opts['demo_strategy']}/parsed.npz",
+                             assets_dir=assets, nunocs_dir=nunocs, out="", seed=opts["seed"])
         env = make_env(task, assets_dir=probe.assets_dir)
         tests = sorted(n for n, e in env._instances.items() if e["split"] == "test")
         env.close()
@@ -64,5 +76,5 @@ def run(args: list[str]) -> dict:
                 success_rate=float(np.mean([r["success"] for r in records])),
                 per_task={t: [dict(instance=r["instance"], success=r["success"],
                                    failure_reason=r["failure_reason"], wall_s=round(r["wall_s"], 2))
-                              for r in records if r["task"] == t] for t, _ in SETTINGS},
+                              for r in records if r["task"] == t] for t in tasks},
                 cores=1)
