@@ -31,6 +31,7 @@ def workdir(tmp_path_factory):
     shutil.copy(REPO / "Snakefile", wd / "Snakefile")
     shutil.copytree(REPO / "workflow", wd / "workflow")
     shutil.copytree(REPO / "conf" / "pipeline", wd / "conf" / "pipeline")
+    shutil.copytree(REPO / "conf" / "category", wd / "conf" / "category")  # the test instances
     return wd
 
 

@@ -43,9 +43,11 @@ def demo_setting(w):
 # The trials (config trials): every setting's record file, one per (method, instance). A
 # setting's instances default to all test instances of its category (conf/category/<name>.yaml).
 def _test_instances(category):
+    import os
+
     import yaml
 
-    with open(f"conf/category/{category}.yaml") as f:
+    with open(os.path.join(workflow.basedir, "conf", "category", f"{category}.yaml")) as f:
         return [e["name"] for e in yaml.safe_load(f)["test"]]
 
 

@@ -1,3 +1,6 @@
+import os
+
+
 # The paper's methods on the test instances (config trials): one job per (method, task,
 # tolerance, layout, instance) runs its seeded trials and writes one JSON line per trial; the
 # tables are made from those records alone.
@@ -43,7 +46,7 @@ rule tables:
         f"{RESULTS}/benchmarks/tables/trials.tsv"
     params:
         inputs=lambda w, input: ",".join(input),
-        out_dir=f"{RESULTS}/tables",
+        out_dir=lambda w, output: os.path.dirname(output[0]),
         run_dir=f"{RESULTS}/tables/.hydra_run",
     shell:
         "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} "

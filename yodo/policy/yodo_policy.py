@@ -35,6 +35,7 @@ import trimesh
 from yodo.errors import YodoError
 from yodo.observation import Observation
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
+from yodo.perception.cloud import rotation_between
 from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
 from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
@@ -71,6 +72,10 @@ class YodoPolicyConfig:
     servo_iterations: int = 1
     # From the keypose on, the hold follows the tracker's change since the keypose.
     track_last_inch: bool = True
+    # The tracker's change of the hold that is taken for a move of the object in the hand:
+    # smaller ones are within its error (0.4-0.6 mm across a gear at the keypose).
+    hold_deadband_m: float = 0.001
+    hold_deadband_deg: float = 2.0
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -149,10 +154,25 @@ class YodoPolicy:
             if hold is not None:
                 self._seen = hold
                 if self._reference is not None:
-                    base, seen_then = self._reference
-                    self._hand_T_box = base @ np.linalg.inv(seen_then) @ hold
+                    self._hand_T_box = self._moved_hold(*self._reference, hold)
         if self._tracker is not None and self._now >= self._next_frame_s - 1e-9:
             self._track()
+
+    def _moved_hold(self, base: np.ndarray, seen_then: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """The hold base moved as the tracker's hold moved from seen_then to seen, where the
+        move is larger than the tracker's own error (``hold_deadband_m`` / ``_deg``): a smaller
+        one is the tracker's, not the object's. The object's turn about its own axis is left
+        out: the tracker does not see it."""
+        cfg = self.cfg
+        moved = base @ np.linalg.inv(seen_then) @ seen
+        shift = np.linalg.norm(moved[:3, 3] - base[:3, 3])
+        za, zb = base[:3, 2], moved[:3, 2]
+        tilt = np.degrees(np.arccos(np.clip(za @ zb, -1.0, 1.0)))
+        if shift < cfg.hold_deadband_m and tilt < cfg.hold_deadband_deg:
+            return base
+        out = moved.copy()
+        out[:3, :3] = rotation_between(za, zb) @ base[:3, :3]
+        return out
 
     def _track(self) -> None:
         obs = self.cell.observe()
