@@ -100,10 +100,14 @@ class ArmMotion:
         for q in traj.q[1:]:
             self.send(q)
 
-    def move_line(self, world_T_tcp, speed: float) -> None:
+    def move_line(self, world_T_tcp, speed: float, *, q_end=None) -> None:
         """Straight-line Cartesian motion of the TCP (the Jacobian steering of the paper's
         insertion phase): damped least squares solves knots along the line, each from the
         last, and the control steps between knots interpolate the joints.
+
+        Where a knot has no solution (a joint limit in the way), the joints go straight to
+        q_end (a solution of the end pose the caller has checked) or to the nearest IK solution
+        of the end pose.
 
         Knots lie at most ``LINE_KNOT_M`` / ``LINE_KNOT_RAD`` and ``LINE_KNOT_STEPS`` control
         steps apart. Between two knots that close the joint-space chord leaves the line by a
@@ -118,7 +122,7 @@ class ArmMotion:
             res = self.ik(target, q_from, config=LINE_KNOT_IK)
             if not res.success:
                 here = self.q
-                end = self._joint_space_end(world_T_tcp, here)
+                end = q_end if q_end is not None else self._joint_space_end(world_T_tcp, here)
                 for u in np.linspace(0, 1, steps - k + 1)[1:]:
                     self.send((1 - u) * here + u * end)
                 return

@@ -246,7 +246,10 @@ class YodoPolicy:
         self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
         up = self.arm.fk(self.motion.q)
         up[2, 3] += cfg.retreat_m
-        self.motion.move_line(up, cfg.speed_m_s)
+        try:
+            self.motion.move_line(up, cfg.speed_m_s)
+        except MotionFailure:  # let go and open: the verdict says whether the fingers are clear
+            pass
         self._enter("done")
 
     def _near_receptacle(self, look: FirstLook) -> np.ndarray:
@@ -409,7 +412,8 @@ class YodoPolicy:
                 if chosen is None:
                     raise MotionFailure("planning_failed", f"no reachable equivalent of sub-goal {k}")
                 goal = options[chosen[0]]
-                self.motion.move_line(self._tcp(goal), speed)
+                # Where the straight line meets a joint limit, to the solution just checked.
+                self.motion.move_line(self._tcp(goal), speed, q_end=chosen[1].q)
                 if not cfg.tracking:
                     break
                 miss = np.linalg.norm((self.arm.fk(self.motion.q) @ self._hand_T_box)[:3, 3]
