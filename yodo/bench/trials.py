@@ -20,7 +20,9 @@ from yodo.bench.options import parse
 DEFAULTS = dict(results="results", assets="", nunocs="", demos="", method="ours", per_task=3,
                 seed=0, demo_strategy="human_naive",
                 tasks="gear_insertion,battery_standing,battery_assembly")
-SETTINGS = (("gear_insertion", 0.5), ("battery_standing", None), ("battery_assembly", None))
+SETTINGS = (("gear_insertion", 0.5, "gear"), ("battery_standing", None, "battery"),
+            ("battery_assembly", None, "battery"))  # task, clearance, category
+PHASES = ("perception", "grasp", "planning", "catbc")
 
 
 def run(args: list[str]) -> dict:
@@ -30,7 +32,7 @@ def run(args: list[str]) -> dict:
     import torch
 
     from yodo.errors import ConfigError
-    from yodo.sim.oracle_stage import make_env
+    from yodo.sim.tasks.base import load_manifest
     from yodo.trials.methods import method
     from yodo.trials.runner import Setting, TrialsConfig
 
@@ -42,18 +44,17 @@ def run(args: list[str]) -> dict:
     nunocs = opts["nunocs"] or f"{root}/nunocs"
     demos = opts["demos"] or f"{root}/demos"
     tasks = [t for t in opts["tasks"].split(",") if t]
-    unknown = sorted(set(tasks) - {t for t, _ in SETTINGS})
+    unknown = sorted(set(tasks) - {t for t, _, _ in SETTINGS})
     if unknown or not tasks:
         raise ConfigError("tasks", f"unknown tasks {unknown}; known: "
-                          f"{', '.join(t for t, _ in SETTINGS)}")
+                          f"{', '.join(t for t, _, _ in SETTINGS)}")
     records = []
-    for task, tol in [(t, tol) for t, tol in SETTINGS if t in tasks]:
+    for task, tol, category in [s for s in SETTINGS if s[0] in tasks]:
         probe = TrialsConfig(method=opts["method"], task=task, tolerance_mm=tol, instance="",
                              demo=f"{demos}/{task}/{opts['demo_strategy']}/parsed.npz",
                              assets_dir=assets, nunocs_dir=nunocs, out="", seed=opts["seed"])
-        env = make_env(task, assets_dir=probe.assets_dir)
-        tests = sorted(n for n, e in env._instances.items() if e["split"] == "test")
-        env.close()
+        _, manifest = load_manifest(assets, category)
+        tests = sorted(e["name"] for e in manifest["instances"] if e["split"] == "test")
         for k in range(opts["per_task"]):
             cfg = TrialsConfig(**{**probe.__dict__, "instance": tests[k % len(tests)]})
             setting = Setting(cfg)
@@ -62,11 +63,9 @@ def run(args: list[str]) -> dict:
             finally:
                 setting.env.close()
     wall = np.array([r["wall_s"] for r in records])
-    phases = {p: dict(wall_s_median=float(np.median([r["phases"][p]["wall_s"] for r in records
-                                                     if "phases" in r and p in r["phases"]] or [0])),
-                      sim_s_median=float(np.median([r["phases"][p]["sim_s"] for r in records
-                                                    if "phases" in r and p in r["phases"]] or [0])))
-              for p in ("perception", "grasp", "planning", "catbc")}
+    timed = [r["phases"] for r in records if "phases" in r]  # a trial that raised early has none
+    phases = {p: {f"{kind}_median": float(np.median([t[p][kind] for t in timed])) if timed else None
+                  for kind in ("wall_s", "sim_s")} for p in PHASES}
     inch = [r["last_inch_s"] for r in records if r.get("last_inch_s") is not None]
     return dict(method=opts["method"], trials=len(records),
                 trial_wall_s_median=float(np.median(wall)),

@@ -88,18 +88,6 @@ def rigid(T: np.ndarray) -> np.ndarray:
     return T
 
 
-def rotation_between(a, b) -> np.ndarray:
-    """The smallest rotation (3x3) that takes unit vector a to unit vector b."""
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    v, c = np.cross(a, b), float(a @ b)
-    if c < -1.0 + 1e-12:  # opposite: a half turn about any axis normal to a
-        n = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
-        n /= np.linalg.norm(n)
-        return 2.0 * np.outer(n, n) - np.eye(3)
-    V = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + V + V @ V / (1.0 + c)
-
-
 def rotation_angle_deg(R: np.ndarray) -> float:
     c = (np.trace(R) - 1.0) / 2.0
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))

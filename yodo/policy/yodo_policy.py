@@ -5,13 +5,15 @@ the tracker off (Ours-no-tracking).
    trajectory in the world, task-relevant grasps and the planning world, from one frame.
 2. Grasp: the first candidate whose pre-grasp, descent and lift are reachable and from whose
    expected hold a keypose goal is reachable; close, lift.
-3. In-hand pose: Ours reads it from the tracker (started on the first frame's mask and pose);
-   without tracking it is the pre-grasp estimate carried rigidly by the hand.
+3. In-hand pose: the pre-grasp estimate carried by the hand. Ours moves it by the tracker's
+   change of the hold (started on the first frame's mask and pose) across the closing of the
+   fingers and from the keypose on, where that change exceeds the tracker's own error
+   (``_refer``, ``_moved_hold``); Ours-no-tracking carries it rigidly.
 4. Long-range motion: RRT* to the keypose (sub-goal 0), in the perceived planning world.
 5. CatBC: per sub-goal, the TCP pose that puts the object (as the hand holds it now) on the
-   sub-goal, reached by damped-least-squares steering (``ArmMotion.move_line``); the hold is
-   corrected from each tracker result as it arrives. Of the sub-goals' symmetric equivalents,
-   the nearest whose keypose and way in have collision-free IK (``catbc.choose_goal``).
+   sub-goal, reached by damped-least-squares steering (``ArmMotion.move_line``). Of each
+   sub-goal's symmetric equivalents, upright hand first, then nearest, the first with IK
+   (``catbc.choose_goal``); at the keypose, collision-free and with a reachable way in.
 6. Release, retreat.
 
 Timing: the camera runs at its rate on simulated time, and a frame's tracking result becomes
@@ -31,11 +33,11 @@ from typing import Callable
 
 import numpy as np
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from yodo.errors import YodoError
 from yodo.observation import Observation
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
-from yodo.perception.cloud import rotation_between
 from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
 from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
@@ -140,7 +142,7 @@ class YodoPolicy:
         self._hand_T_box = None  # the hold the policy acts on: tcp_T_box
         self._seen = None  # the tracker's latest usable hold
         self._reference = None  # (the hold then, the tracker's hold then): see _refer
-        self._pending = []  # tracker results not yet usable: (ready time, frame time, hold)
+        self._pending = []  # tracker results not yet usable: (ready time, hold)
         self._next_frame_s = 0.0
         self._now = 0.0
         self._clock = None
@@ -150,7 +152,7 @@ class YodoPolicy:
         self.cell.command(q, opening)
         self._now += self.cell.control_period_s
         while self._pending and self._pending[0][0] <= self._now + 1e-9:
-            _, _, hold = self._pending.pop(0)
+            _, hold = self._pending.pop(0)
             if hold is not None:
                 self._seen = hold
                 if self._reference is not None:
@@ -171,7 +173,8 @@ class YodoPolicy:
         if shift < cfg.hold_deadband_m and tilt < cfg.hold_deadband_deg:
             return base
         out = moved.copy()
-        out[:3, :3] = rotation_between(za, zb) @ base[:3, :3]
+        turn = Rotation.align_vectors(zb[None], za[None])[0]  # the least rotation za -> zb
+        out[:3, :3] = turn.as_matrix() @ base[:3, :3]
         return out
 
     def _track(self) -> None:
@@ -185,7 +188,7 @@ class YodoPolicy:
             self.tracked.append((obs.timestamp_s, res.pose))
             # The object against the hand as this frame shows it (the joints commanded then).
             hold = np.linalg.inv(self.arm.fk(self.motion.q)) @ res.pose
-        self._pending.append((self._now + self.cfg.tracker_latency_s, obs.timestamp_s, hold))
+        self._pending.append((self._now + self.cfg.tracker_latency_s, hold))
 
     def _enter(self, phase: str) -> None:
         now = (self._now, time.perf_counter())
@@ -356,7 +359,6 @@ class YodoPolicy:
         now = self.arm.fk(q_from) @ self._hand_T_box
         checked = np.unique(np.linspace(1, len(targets) - 1, min(cfg.path_checks, len(targets) - 1))
                             .round().astype(int)) if len(targets) > 1 else []
-        lo, hi = self.arm.joint_limits
         room = cfg.limit_room_rad
 
         def feasible(goal):
@@ -364,13 +366,12 @@ class YodoPolicy:
             res = self.arm.ik(self._tcp(goal), q_seed=q_from, seed=cfg.seed,
                               config=IKConfig(restarts=4, max_iterations=150),
                               accept=lambda q: not checker.in_collision(q))
-            if not res.success or np.any(res.q < lo + room) or np.any(res.q > hi - room):
+            if not res.success or not self.arm.within_limits(res.q, room):
                 return None
             q = res.q
             for k in checked:
                 step = self.motion.ik(self._tcp(targets[k] @ sym), q)
-                if (not step.success or np.any(step.q < lo + room / 3)
-                        or np.any(step.q > hi - room / 3)):
+                if not step.success or not self.arm.within_limits(step.q, room / 3):
                     return None
                 q = step.q
             return sym, res.q
@@ -390,12 +391,11 @@ class YodoPolicy:
         each sub-goal is taken as its equivalent (``symmetry_step_deg`` turns) nearest the
         object's orientation now whose hand pose has IK with room at the joint limits."""
         cfg = self.cfg
-        lo, hi = self.arm.joint_limits
         room = cfg.limit_room_rad / 3
 
         def reachable(goal, clear=True):
             res = self.motion.ik(self._tcp(goal), self.motion.q)
-            ok = res.success and np.all(res.q > lo + room) and np.all(res.q < hi - room)
+            ok = res.success and self.arm.within_limits(res.q, room)
             return res if ok and not (clear and self._contact.in_collision(res.q)) else None
 
         for k in range(1, len(goals)):

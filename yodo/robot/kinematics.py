@@ -275,6 +275,11 @@ class ArmModel(RobotModel):
     def acceleration_limits(self) -> np.ndarray:
         return IIWA14_MAX_ACCELERATION_RAD_S2.copy()
 
+    def within_limits(self, q, room_rad: float = 0.0) -> bool:
+        """Whether joints q stay more than room_rad inside every joint limit."""
+        lo, hi = self.joint_limits
+        return bool(np.all(q > lo + room_rad) and np.all(q < hi - room_rad))
+
     def fk(self, q, frame: str = TCP_LINK) -> np.ndarray:
         """world_T_frame at q; the TCP by default."""
         return self.link_pose(q, frame)

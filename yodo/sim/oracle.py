@@ -147,7 +147,7 @@ class Oracle:
                                                       max_iterations=150),
                                       accept=lambda q: not checker.in_collision(q))
                 # The hand is re-measured later: leave room to correct.
-                if (key.success and self._roomy(key.q, limit_room_rad)
+                if (key.success and self.arm.within_limits(key.q, limit_room_rad)
                         and self._path_clear(key.q, waypoints, tcp_T_obj, limit_room_rad)):
                     self._key_q = key.q
                     return waypoints, key_tcp, key.q
@@ -181,16 +181,11 @@ class Oracle:
         world_T_rec, around = self.env.receptacle_pose, self._surroundings
         for wp in waypoints[1:]:
             step = self.motion.ik(world_T_rec @ wp @ np.linalg.inv(tcp_T_obj), q)
-            if (not step.success or not self._roomy(step.q, limit_room_rad)
+            if (not step.success or not self.arm.within_limits(step.q, limit_room_rad)
                     or around.in_collision(step.q)):
                 return False
             q = step.q
         return True
-
-    def _roomy(self, q, room_rad: float) -> bool:
-        """Whether joints q stay more than room_rad inside every joint limit."""
-        lo, hi = self.arm.joint_limits
-        return bool(np.all(q > lo + room_rad) and np.all(q < hi - room_rad))
 
     def _solve(self) -> None:
         env, cfg = self.env, self.cfg

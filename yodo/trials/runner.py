@@ -12,6 +12,7 @@ raises is a recorded failure with the exception's message; the job goes on.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import time
@@ -25,6 +26,7 @@ from omegaconf import MISSING
 
 from yodo.errors import ArtifactError, ConfigError, YodoError, require
 from yodo.io import atomic_write_text
+from yodo.sim.cell_start import box_errors, true_box
 
 log = logging.getLogger("yodo.trials")
 LAYOUTS = ("open", "wall")
@@ -80,8 +82,6 @@ class _Truth:
         self.env, self.t, self.box = env, [], []
 
     def __call__(self) -> None:
-        from yodo.sim.cell_start import true_box
-
         self.t.append(self.env.elapsed_s)
         self.box.append(true_box(self.env))
 
@@ -93,8 +93,6 @@ class _Truth:
 def _tracker_errors(env, policy, truth: _Truth) -> dict:
     """The tracker's estimates against the truth: over every frame, and at the last frame
     before the keypose and before the release (where the in-hand pose decides the insertion)."""
-    from yodo.sim.cell_start import box_errors
-
     tracked = getattr(policy, "tracked", None)
     if not tracked or not truth.t:
         return {}
@@ -114,8 +112,6 @@ def _tracker_errors(env, policy, truth: _Truth) -> dict:
 def _belief_errors(env, policy, truth: _Truth) -> dict:
     """The object's pose the policy acted on (the hand's kinematics and its estimate of the
     hold) against the truth, at the keypose and at the release."""
-    from yodo.sim.cell_start import box_errors
-
     out = {}
     for mark, T in getattr(policy, "beliefs", {}).items():
         e = box_errors(env, T, truth.at(policy.marks[mark.removesuffix("_carried")]))
@@ -126,8 +122,6 @@ def _belief_errors(env, policy, truth: _Truth) -> dict:
 
 
 def _start_errors(env, policy, truth: _Truth) -> dict:
-    from yodo.sim.cell_start import box_errors
-
     look = getattr(policy, "look", None)
     if look is None or not truth.box:
         return {}
@@ -161,6 +155,7 @@ class Setting:
         inst = self.env._instances.get(cfg.instance)
         if inst is None or inst["split"] != "test":
             tests = sorted(n for n, e in self.env._instances.items() if e["split"] == "test")
+            self.env.close()
             raise ConfigError("instance", f"{cfg.instance!r} is not a test instance of "
                               f"{category}; test instances: {', '.join(tests)}")
         self.options = dict(instance=cfg.instance)
@@ -199,25 +194,23 @@ class Setting:
         sampler = None
         ok, reason, detail = False, "", ""
         t0, sim0 = time.perf_counter(), env.elapsed_s
-        try:
-            policy = self.factory(cell, self.models(), cfg.task, seed)
-            if cfg.record_video:
-                sampler = CameraSampler(env, extra=lambda: _drawn(policy)).__enter__()
-            with env.policy_step():
-                policy.run()
-            env.hold(env.task.settle_s)
-            ok, reason = env.verdict()
-        except MotionFailure as failure:
-            reason, detail = env.blame(failure.reason, str(failure))
-        except YodoError as e:
-            perception = policy is None or policy.phase == "perception"
-            reason, detail = env.blame("perception_failed" if perception else "exception", str(e))
-        except Exception as e:  # a trial that raises is a failure of the method, not the job's
-            reason, detail = env.blame("exception", f"{type(e).__name__}: {e}")
-        finally:
-            env.control_listeners.remove(truth)
-            if sampler is not None:
-                sampler.__exit__(None, None, None)
+        with contextlib.ExitStack() as stack:
+            stack.callback(env.control_listeners.remove, truth)
+            try:
+                policy = self.factory(cell, self.models(), cfg.task, seed)
+                if cfg.record_video:
+                    sampler = stack.enter_context(CameraSampler(env, extra=lambda: _drawn(policy)))
+                with env.policy_step():
+                    policy.run()
+                env.hold(env.task.settle_s)
+                ok, reason = env.verdict()
+            except MotionFailure as failure:
+                reason, detail = env.blame(failure.reason, str(failure))
+            except YodoError as e:
+                perception = policy is None or policy.phase == "perception"
+                reason, detail = env.blame("perception_failed" if perception else "exception", str(e))
+            except Exception as e:  # a trial that raises is a failure of the method, not the job's
+                reason, detail = env.blame("exception", f"{type(e).__name__}: {e}")
         record = dict(
             method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
             layout=layout(cfg.obstacle), instance=cfg.instance, trial=k, seed=seed,
