@@ -190,3 +190,22 @@ def test_flip_readers_name_what_to_rerun(tmp_path, built_assets):
         load_flips(tmp_path, [m["instances"][0]["name"]])
     with pytest.raises(ArtifactError, match="rule 'assets'"):
         load_flips(tmp_path / "missing", ["x"])
+
+
+def test_a_tray_task_frame_is_at_its_spring_whatever_its_length(built_assets):
+    """A pose a fixed way from one tray's spring is the same way from another's after the carry
+    between their task frames, though the trays are of other lengths and centred."""
+    from yodo.assets.receptacles import task_frame
+
+    _, manifest = built_assets["battery"]
+    a, b = [r for r in manifest["receptacles"] if r["kind"] == "battery_tray"][:2]
+    assert a["params"]["inner_length_mm"] != b["params"]["inner_length_mm"]
+    Fa, Fb = task_frame(a["kind"], a["params"]), task_frame(b["kind"], b["params"])
+    np.testing.assert_allclose(Fa[:3, 3], a["params"]["spring"]["anchor_m"])
+    pose_a = Fa.copy()
+    pose_a[:3, 3] += [0.0075, 0.0, 0.0]  # the spring's seated length out from its mount
+    pose_b = Fb @ np.linalg.inv(Fa) @ pose_a
+    np.testing.assert_allclose(pose_b[:3, 3] - b["params"]["spring"]["anchor_m"], [0.0075, 0, 0],
+                               atol=1e-12)
+    shaft = next(r for r in manifest["receptacles"] if r["kind"] != "battery_tray")
+    np.testing.assert_array_equal(task_frame(shaft["kind"], shaft["params"]), np.eye(4))

@@ -45,3 +45,20 @@ def test_a_seated_gear_is_anchored_on_its_bore(built_assets):
     (c,), _ = anchors(T[None], pts, dist)  # the bore's ring: its centre, on the axis, inside
     lo, hi = np.asarray(inst["bounds_m"])[:, 2]
     assert np.linalg.norm(c[:2]) < 0.3e-3 and lo < c[2] < hi
+
+
+def test_a_cell_pressing_its_spring_is_anchored_on_its_negative_end(built_assets):
+    """In its tray the cell lies along the floor from end to end; what the task is about is its
+    negative end in the spring, which the receptacle's distance holds at rest."""
+    inst, rec, mesh, tray = _load(built_assets, "battery", "cell_a", "battery_tray")
+    pts = np.asarray(trimesh.sample.sample_surface(mesh, 3000, seed=0)[0])
+    spring = rec["params"]["spring"]
+    T = np.eye(4)
+    T[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]  # the cell's axis (its z) along the tray's x
+    T[:3, 3] = np.asarray(spring["anchor_m"]) + [spring["seated_length_m"], 0, 0]
+    length = np.ptp(np.asarray(inst["bounds_m"])[:, 2])
+    for dist, near_negative_end in ((ReceptacleDistance.of(rec, tray), True),
+                                    (ReceptacleDistance(tray), False)):
+        (c,), omega = anchors(T[None], pts, dist)
+        assert (c[2] < 0.05 * length) == near_negative_end
+    assert omega[0] < 1e-3

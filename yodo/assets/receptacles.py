@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from yodo.errors import require
 from yodo.geometry.polygon import rectangle, regular_polygon
 from yodo.geometry.solid import Slab
@@ -118,3 +120,30 @@ def spring_spec(cell_diameter_mm: float, dims: dict, c: ReceptacleConfig) -> dic
                      (dims["floor_thickness_mm"] + cell_diameter_mm / 2) * MM],
         "axis": [1.0, 0.0, 0.0],
     }
+
+
+def task_frame(kind: str, params: dict) -> np.ndarray:
+    """receptacle_T_task: the frame of a receptacle in which the task's contact geometry is the
+    same for every size of it, so that a demo's poses carry from its receptacle to another's.
+    A shaft and a platform are centred on their axis already (identity). A tray is centred on
+    its floor, and its length follows its cell's: its task happens at its spring, so the frame
+    sits at the spring's mount on the end wall, on the spring's axis (which stands a cell's
+    radius above the floor), axes the tray's."""
+    T = np.eye(4)
+    if kind == "battery_tray":
+        T[:3, 3] = params["spring"]["anchor_m"]
+    return T
+
+
+def spring_at_rest(spring: dict):
+    """The spring as its CAD model has it, unloaded: a cylinder of its outer diameter from its
+    mount along its axis for its free length (a trimesh, tray frame). An object pressing it is
+    inside this volume."""
+    import trimesh
+
+    axis = np.asarray(spring["axis"], np.float64)
+    T = trimesh.geometry.align_vectors([0, 0, 1], axis)
+    T[:3, 3] = np.asarray(spring["anchor_m"]) + axis * spring["free_length_m"] / 2
+    return trimesh.creation.cylinder(radius=spring["outer_diameter_m"] / 2,
+                                     height=spring["free_length_m"], sections=32, transform=T)
+

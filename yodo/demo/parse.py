@@ -340,7 +340,7 @@ def parse(cfg: ParseDemoConfig) -> dict:
     rec_T_obj = np.einsum("ij,njk->nik", invert(world_T_rec), world_T_objs)
     pts, _ = trimesh.sample.sample_surface(models.mesh, cfg.model_points, seed=cfg.seed)
     pts = np.asarray(pts)
-    distance = ReceptacleDistance(models.receptacle_mesh)
+    distance = ReceptacleDistance.of(models.receptacle, models.receptacle_mesh)
     key = keypose_index(rec_T_obj, pts, distance, cfg.keypose_distance_m)
     centre = models.bounds.mean(0)
     sub = discretise(rec_T_obj, key, step_mm=cfg.discretisation_mm,

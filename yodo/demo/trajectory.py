@@ -28,16 +28,30 @@ def rotation_distance_deg(Ra: np.ndarray, Rb: np.ndarray, symmetric_axis: bool,
 
 
 class ReceptacleDistance:
-    """Signed distance to the receptacle's surface (positive outside), in its own frame."""
+    """Signed distance to the receptacle's surface (positive outside), in its own frame: the
+    least over its parts' meshes."""
 
-    def __init__(self, mesh: trimesh.Trimesh):
-        self._scene = o3d.t.geometry.RaycastingScene()
-        self._scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-                                  o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
+    def __init__(self, *meshes: trimesh.Trimesh):
+        self._scenes = []
+        for mesh in meshes:
+            scene = o3d.t.geometry.RaycastingScene()
+            scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
+                                o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)))
+            self._scenes.append(scene)
+
+    @classmethod
+    def of(cls, receptacle: dict, mesh: trimesh.Trimesh) -> "ReceptacleDistance":
+        """The receptacle as its CAD model has it (its manifest entry and mesh): a tray with its
+        spring at rest, which the cell pressing it is inside of."""
+        from yodo.assets.receptacles import spring_at_rest
+
+        spring = receptacle.get("params", {}).get("spring")
+        return cls(mesh, spring_at_rest(spring)) if spring else cls(mesh)
 
     def __call__(self, points_rec: np.ndarray) -> np.ndarray:
         q = o3d.core.Tensor(np.asarray(points_rec, np.float32))
-        return self._scene.compute_signed_distance(q).numpy().astype(np.float64)
+        return np.min([s.compute_signed_distance(q).numpy() for s in self._scenes],
+                      axis=0).astype(np.float64)
 
 
 def _posed(T: np.ndarray, pts: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from yodo.assets.receptacles import task_frame
 from yodo.observation import Frame, Observation
 from yodo.perception.cloud import backproject, check_depth, rigid, transform
 from yodo.perception.receptacle_pose import estimate_receptacle_pose, spring_end_first
@@ -40,11 +41,21 @@ def box_points(start: StartEstimate) -> np.ndarray:
 def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nunocs_model,
                demo: DemoTrajectory, receptacle_mesh: trimesh.Trimesh, receptacle_kind: str,
                masker, spec, tray: dict | None = None, near_receptacle=None,
-               transfer: str = "box", cfg: ObserveConfig | None = None) -> FirstLook:
+               transfer: str = "box", cfg: ObserveConfig | None = None,
+               receptacle_params: dict | None = None,
+               demo_receptacle_params: dict | None = None) -> FirstLook:
+    """receptacle_params, demo_receptacle_params: the test's and the demo's receptacle (CAD
+    parameters); with both, the targets go from the demo's receptacle to the test one's through
+    their task frames."""
     cfg = cfg or ObserveConfig()
     start = estimate_start(obs, background_depth, nunocs_model, masker, cfg)
     targets_rec, anchors = virtual_trajectory(demo, box_points(start), start.pose.nunocs,
                                               transfer=transfer, test_extents=start.extents)
+    if receptacle_params is not None and demo_receptacle_params is not None:
+        kind = demo.meta["receptacle_kind"]
+        carry = task_frame(receptacle_kind, receptacle_params) @ np.linalg.inv(
+            task_frame(kind, demo_receptacle_params))
+        targets_rec = np.einsum("ij,njk->nik", carry, targets_rec)
     frame = robot_free(obs, masker)
     # Without the test object: a cell lying beside a tray has nearly the footprint of a wall.
     others = Frame(frame.gray, np.where(start.segment.mask, 0.0, frame.depth).astype(np.float32),

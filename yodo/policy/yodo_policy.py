@@ -107,6 +107,10 @@ class Models:
     receptacle_kind: str
     receptacle_params: dict
     receptacle_parts: list = field(default_factory=list)  # its convex collision parts (CAD)
+    # The demo's receptacle's parameters (a training receptacle's CAD): where they differ from
+    # the test one's (a tray of another length), the demo's poses are carried between the two
+    # receptacles' task frames (assets.receptacles.task_frame).
+    demo_receptacle_params: dict | None = None
 
 
 @functools.lru_cache(maxsize=2)
@@ -212,7 +216,8 @@ class YodoPolicy:
             obs, self.cell.background_depth, task=self.task, nunocs_model=m.nunocs, demo=m.demo,
             receptacle_mesh=m.receptacle_mesh, receptacle_kind=m.receptacle_kind,
             masker=self.masker, spec=self.spec, tray=tray, transfer=cfg.anchor_transfer,
-            cfg=cfg.observe)
+            cfg=cfg.observe, receptacle_params=m.receptacle_params,
+            demo_receptacle_params=m.demo_receptacle_params)
         if cfg.tracking:
             self._tracker = CellTracker(cfg.tracking_cfg, background_depth=self.cell.background_depth,
                                         spec=self.spec)

@@ -176,7 +176,13 @@ class Setting:
                     raise ArtifactError(f"missing receptacle mesh {path} (produced by rule 'assets')")
             self._meshes[rec["name"]] = [trimesh.load(p, force="mesh") for p in paths]
         mesh, *parts = self._meshes[rec["name"]]
-        return Models(self.nunocs, self.demo, mesh, rec["kind"], rec["params"], parts)
+        demo_rec = {r["name"]: r for r in self.env._manifest["receptacles"]}.get(
+            self.demo.meta["receptacle"])
+        if demo_rec is None:
+            raise ArtifactError(f"the demo's receptacle {self.demo.meta['receptacle']!r} is not in "
+                                f"the {self.env.category} manifest (rule 'assets')")
+        return Models(self.nunocs, self.demo, mesh, rec["kind"], rec["params"], parts,
+                      demo_receptacle_params=demo_rec["params"])
 
     def trial(self, k: int) -> dict:
         from yodo.planning.motion import MotionFailure

@@ -84,7 +84,7 @@ def score(cfg: ScoreDemoConfig) -> dict:
                            flip=flip)
     all_pos, all_rot = pose_errors(parsed_traj, true_traj, centre, axis=axis, flip=flip)
     pts = parsed["shape_points"]
-    distance = ReceptacleDistance(models.receptacle_mesh)
+    distance = ReceptacleDistance.of(models.receptacle, models.receptacle_mesh)
     key = int(parsed["keypose_frame"])
     T = true_traj[key]
     key_dist = float(distance(pts @ T[:3, :3].T + T[:3, 3]).min())
