@@ -60,3 +60,6 @@ class Observation:
     arm_qpos: np.ndarray  # (7,) rad
     gripper_opening_m: float  # distance between the finger pads
     timestamp_s: float
+    # Each finger's joint state: its pad's distance from the gripper's centre plane (left along
+    # the TCP's +y, right along -y). None where a recording kept only the opening.
+    finger_qpos: np.ndarray | None = None

@@ -78,6 +78,10 @@ class YodoPolicyConfig:
     # smaller ones are within its error (0.4-0.6 mm across a gear at the keypose).
     hold_deadband_m: float = 0.001
     hold_deadband_deg: float = 2.0
+    # Ours: once the fingers have closed, the object's centre along the closing axis is midway
+    # between the pads (the fingers' joint states; every grasp is across the object's middle).
+    # The tracker's change there is within its error; the fingers' is not (docs/trials.md).
+    finger_centring: bool = True
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -317,6 +321,8 @@ class YodoPolicy:
         if cfg.tracking:  # closing the fingers moves the object: how, the tracker says
             self._fresh()
             self._reference = None  # from here to the keypose the hold is held rigid
+            if cfg.finger_centring:
+                self._centre_between_fingers()
         lift = self.arm.fk(self.motion.q)
         lift[2, 3] += cfg.lift_height_m
         self.motion.move_line(lift, cfg.speed_m_s)
@@ -326,6 +332,15 @@ class YodoPolicy:
             if again is not None:
                 goals = again
         return goals
+
+    def _centre_between_fingers(self) -> None:
+        """The hold moved along the closing axis (the TCP's y) to midway between the pads."""
+        fingers = self.cell.observe().finger_qpos
+        if fingers is None:
+            return
+        hold = self._hand_T_box.copy()
+        hold[1, 3] = (fingers[0] - fingers[1]) / 2
+        self._hand_T_box = hold
 
     def _fresh(self) -> None:
         """Hold still until a frame taken from now on has been tracked and is usable."""

@@ -367,7 +367,8 @@ class YodoTaskEnv(BaseEnv):
         camera = self._posed_camera()
         t = self.elapsed_s
         fingers = self.agent.finger_qpos()
-        return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t)
+        return Observation(camera.render(t), self.agent.arm_qpos(), float(fingers.sum()), t,
+                           np.asarray(fingers, np.float64).copy())
 
     def background_depth(self, *, robot: bool = False) -> np.ndarray:
         """The cell camera's depth of the static cell: no object, no robot. A real cell composes
