@@ -79,6 +79,14 @@ def test_closed_fingers_hold_a_gear_near_the_middle(make_env):
     fingers = env.agent.finger_qpos()
     assert env.gripper_touches_object()
     assert abs(fingers[0] - fingers[1]) < 1.5e-3
+    # The joint states a policy reads say where the gear sits along the closing axis: midway
+    # between the pads (its rim is round but for its teeth).
+    obs = env.observe()
+    np.testing.assert_allclose(obs.finger_qpos, fingers)
+    assert obs.gripper_opening_m == pytest.approx(fingers.sum())
+    centre = (np.linalg.inv(env.agent.link_pose("tcp")) @ env.object_pose @ [*middle, 1.0])[:3]
+    assert abs(centre[1] - (fingers[0] - fingers[1]) / 2) < 0.15e-3
+    assert abs(centre[1]) > 0.15e-3  # where the gripper's own centring left it
 
 
 def test_the_state_observation_is_the_urdfs_13_joints_and_9_rates(make_env):
