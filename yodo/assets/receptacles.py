@@ -146,4 +146,3 @@ def spring_at_rest(spring: dict):
     T[:3, 3] = np.asarray(spring["anchor_m"]) + axis * spring["free_length_m"] / 2
     return trimesh.creation.cylinder(radius=spring["outer_diameter_m"] / 2,
                                      height=spring["free_length_m"], sections=32, transform=T)
-

@@ -8,7 +8,9 @@ the tracker off (Ours-no-tracking).
 3. In-hand pose: the pre-grasp estimate carried by the hand. Ours moves it by the tracker's
    change of the hold (started on the first frame's mask and pose) across the closing of the
    fingers and from the keypose on, where that change exceeds the tracker's own error
-   (``_refer``, ``_moved_hold``); Ours-no-tracking carries it rigidly.
+   (``_refer``, ``_moved_hold``), and once the fingers have closed centres it between the pads
+   along the closing axis, from their joint states (``_centre_between_fingers``);
+   Ours-no-tracking carries it rigidly.
 4. Long-range motion: RRT* to the keypose (sub-goal 0), in the perceived planning world.
 5. CatBC: per sub-goal, the TCP pose that puts the object (as the hand holds it now) on the
    sub-goal, reached by damped-least-squares steering (``ArmMotion.move_line``). Of each
