@@ -20,6 +20,7 @@ include: "workflow/rules/assets.smk"
 include: "workflow/rules/nunocs.smk"
 include: "workflow/rules/oracle.smk"
 include: "workflow/rules/demo.smk"
+include: "workflow/rules/baselines.smk"
 include: "workflow/rules/trials.smk"
 
 
@@ -30,5 +31,6 @@ rule all:
         f"{RESULTS}/oracle/summary.json",
         demo_files("parse_metrics.json"),
         demo_files("parse.png"),
+        baseline_metric_files(),
         f"{RESULTS}/tables/trials.md",
     default_target: True

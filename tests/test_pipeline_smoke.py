@@ -108,6 +108,23 @@ def test_smoke_dag_runs_end_to_end(workdir):
         assert record["task"] == task and record["instance"] == instance
         assert isinstance(record["success"], bool) and "phases" in record, record
         assert record["failure_reason"] != "exception", record["failure_detail"]
+    # The keypoint baselines: scans of the training instances, a net per category and variant
+    # with its own accuracy on test instances in cell scenes, and one trial of each method.
+    for category in ("gear", "battery"):
+        scans = json.loads((results / "baselines" / "data" / category / "manifest.json").read_text())
+        assert scans["split"] == "train" and scans["images"] > 0
+        for variant in ("kpam", "kpam2"):
+            kp = json.loads((results / "baselines" / variant / category / "metrics.json").read_text())
+            assert kp["n_test_views"] + kp["failures"] == 2 and "keypoint_err_mm_median" in kp
+            assert ("axis_err_deg_median" in kp) == (variant == "kpam2")
+    for method, task, setting, instance in (("kpam", "gear_insertion", "5.0_open", "gear3"),
+                                            ("kpam2_bc", "gear_insertion", "5.0_open", "gear3"),
+                                            ("kpam_bc", "battery_standing", "none_open", "battery3"),
+                                            ("kpam2", "battery_standing", "none_open", "battery3")):
+        path = results / "trials" / method / task / setting / f"{instance}.jsonl"
+        (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
+        assert record["method"] == method and isinstance(record["success"], bool)
+        assert record["failure_reason"] != "exception", record["failure_detail"]
     table = (results / "tables" / "trials.md").read_text()
     for title in ("Gear insertion", "Battery standing", "Battery assembly"):
         assert f"## {title}" in table

@@ -10,7 +10,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-POLICY_SIDE = ("perception", "policy", "nunocs", "demo", "planning", "robot")
+POLICY_SIDE = ("perception", "policy", "nunocs", "demo", "planning", "robot", "baselines/kpam",
+               "baselines/don")
 FORBIDDEN = "yodo.sim"
 
 

@@ -26,3 +26,21 @@ class ArtifactError(YodoError):
 def require(condition: bool, key: str, message: str) -> None:
     if not condition:
         raise ConfigError(key, message)
+
+
+def require_positive_ints(values, key: str) -> None:
+    require(len(values) > 0, key, "must be a non-empty list")
+    for v in values:
+        require(isinstance(v, int) and not isinstance(v, bool) and v > 0, key,
+                f"must be positive integers, got {list(values)}")
+
+
+def dataclass_from_dict(cls, d: dict, what: str):
+    """A config dataclass rebuilt from the dict a checkpoint stores (unknown keys ->
+    ConfigError naming the first; lists come back as lists)."""
+    from dataclasses import fields
+
+    unknown = sorted(set(d) - {f.name for f in fields(cls)})
+    if unknown:
+        raise ConfigError(unknown[0], f"unknown {what} config key in checkpoint")
+    return cls(**{k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in d.items()})

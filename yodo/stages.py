@@ -55,6 +55,15 @@ STAGES: dict[str, Stage] = {
         Stage("trials", "one setting's seeded trials of a method (ours | ours_no_tracking) on one test instance (JSON lines)",
               "trials", "yodo.trials.runner:TrialsConfig", "yodo.trials.runner:run_stage",
               "yodo.trials.runner:validate", one_core=True),
+        Stage("baseline-data", "the baselines' training data: scans of training objects on the table from a fixed camera trajectory, keypoint labels (shards)",
+              "baseline_data", "yodo.baselines.scan:ScanConfig", "yodo.baselines.scan:run_stage",
+              "yodo.baselines.scan:validate"),
+        Stage("train-kpam", "train a category's kPAM or kPAM 2.0 keypoint net on its scans; keypoint accuracy on test instances in cell scenes (model.pt, metrics.json)",
+              "train_kpam", "yodo.baselines.kpam.configuration_kpam:TrainKpamConfig", "yodo.baselines.kpam.train:run_stage",
+              "yodo.baselines.kpam.configuration_kpam:validate", one_core=True),
+        Stage("eval-kpam", "a keypoint net's accuracy on test instances in fresh cell scenes, at the static camera's view (metrics.json)",
+              "eval_kpam", "yodo.baselines.cell_views:EvalKpamConfig", "yodo.baselines.cell_views:run_stage",
+              "yodo.baselines.cell_views:validate", one_core=True),
         Stage("tables", "the trial tables (the paper's Tables I-III layout) from trial records: trials.md, trials.csv",
               "tables", "yodo.trials.tables:TablesConfig", "yodo.trials.tables:run_stage",
               "yodo.trials.tables:validate"),
@@ -70,6 +79,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "receptacle": ("yodo.bench.receptacle:run", "receptacle pose from one depth image of the cell scene: mm and deg errors"),
     "demo": ("yodo.bench.demo:run", "demo recording (wall s per simulated s) and parsing (ms per frame), one core"),
     "trials": ("yodo.bench.trials:run", "trials of a method in the cell, one core: wall s per trial (median, p90) and per phase"),
+    "kpam": ("yodo.bench.kpam:run", "kPAM keypoint nets on cell scenes (mm, swapped ends, ms per frame) and the goal solver's ms"),
     "planner": ("yodo.bench.planner:run", "joint-space RRT*-family plan time and success around a wall, collision-check us, IK ms"),
 }
 

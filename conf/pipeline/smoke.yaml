@@ -11,6 +11,10 @@ nunocs:
   samples: 60        # synthetic training samples per category
   eval_samples: 20    # views of held-out test instances in fresh scenes
   cell_start_views: 2    # cell scenes of the test instances through the method's first look (metrics.json cell_start)
+baselines:
+  placements_per_instance: 1
+  ring_azimuths: 1   # 10 views per placement: the cell's and one per ring
+  eval_views: 2
 oracle:
   episodes: 1        # seeded episodes per setting of the privileged oracle (rule oracle)
   settings:
@@ -30,7 +34,7 @@ trials:
   trials_per_setting: 1
   demo_strategy: human_naive
   instances: {gear: [gear3], battery: [battery3]}
-  settings:
-    - {task: gear_insertion, tolerance_mm: 5.0}
-    - {task: battery_standing}
+  settings:   # each baseline once: kPAM and kPAM 2.0, with and without the demo
+    - {task: gear_insertion, tolerance_mm: 5.0, methods: [ours, kpam, kpam2_bc]}
+    - {task: battery_standing, methods: [ours, kpam_bc, kpam2]}
     - {task: battery_assembly}

@@ -65,7 +65,7 @@ def test_reading_the_truth_inside_a_trial_is_a_recorded_failure(cfg, monkeypatch
     def peek(policy):  # the env behind the camera is at hand; its truth is not
         policy.cell.observe.__self__.object_pose
 
-    monkeypatch.setitem(methods.METHODS, "ours", _policy(peek))
+    monkeypatch.setitem(methods.METHODS, "ours", methods.Method(_policy(peek), "nunocs", True))
     setting = Setting(cfg)
     try:
         record = setting.trial(0)
@@ -81,7 +81,7 @@ def test_a_trial_that_raises_does_not_take_the_job_down(cfg, monkeypatch):
     def boom(policy):
         raise RuntimeError("the gripper driver crashed")
 
-    monkeypatch.setitem(methods.METHODS, "ours", _policy(boom))
+    monkeypatch.setitem(methods.METHODS, "ours", methods.Method(_policy(boom), "nunocs", True))
     cfg.trials = 2
     run_stage(cfg)
     records = read_records(cfg.out)

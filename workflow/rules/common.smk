@@ -63,3 +63,12 @@ def trial_files():
             for inst in chosen.get(category) or _test_instances(category):
                 out.append(f"{RESULTS}/trials/{method}/{s['task']}/{setting}/{inst}.jsonl")
     return out
+
+
+# The keypoint nets the configured methods use (kpam, kpam_bc -> kpam; kpam2, kpam2_bc -> kpam2),
+# each with its own accuracy report per category.
+def baseline_metric_files():
+    t = config["trials"]
+    methods = set(t["methods"]) | {m for s in t["settings"] for m in s.get("methods", [])}
+    variants = sorted({m.removesuffix("_bc") for m in methods if m.startswith("kpam")})
+    return [f"{RESULTS}/baselines/{v}/{c}/metrics.json" for v in variants for c in config["categories"]]

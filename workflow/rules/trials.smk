@@ -6,11 +6,29 @@ import os
 # tables are made from those records alone.
 
 
+# What each method loads: its trained model, and the parsed demo if it follows one (kPAM and
+# kPAM 2.0 plan to an optimised goal instead).
+METHOD_MODEL = {"ours": "nunocs", "ours_no_tracking": "nunocs", "kpam": "kpam", "kpam_bc": "kpam",
+                "kpam2": "kpam2", "kpam2_bc": "kpam2"}
+DEMO_FREE_METHODS = ("kpam", "kpam2")
+
+
+def trial_inputs(w):
+    category = TASK_CATEGORY[w.task]
+    model = METHOD_MODEL.get(w.method)
+    if model is None:
+        raise ValueError(f"unknown method {w.method!r} in config trials; known: {', '.join(METHOD_MODEL)}")
+    out = dict(assets=f"{RESULTS}/assets/{category}",
+               model=f"{RESULTS}/nunocs/{category}/model.pt" if model == "nunocs"
+               else f"{RESULTS}/baselines/{model}/{category}/model.pt")
+    if w.method not in DEMO_FREE_METHODS:
+        out["demo"] = f"{RESULTS}/demos/{w.task}/{config['trials']['demo_strategy']}/parsed.npz"
+    return out
+
+
 rule trials:
     input:
-        demo=lambda w: f"{RESULTS}/demos/{w.task}/{config['trials']['demo_strategy']}/parsed.npz",
-        model=lambda w: f"{RESULTS}/nunocs/{TASK_CATEGORY[w.task]}/model.pt",
-        assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+        unpack(trial_inputs),
     output:
         f"{RESULTS}/trials/{{method}}/{{task}}/{{tolerance}}_{{layout}}/{{instance}}.jsonl",
     log:
@@ -24,13 +42,15 @@ rule trials:
         seed=config["seed"],
         assets=f"{RESULTS}/assets",
         nunocs=f"{RESULTS}/nunocs",
+        baselines=f"{RESULTS}/baselines",
+        demo=lambda w, input: f"demo={input.demo}" if "demo" in input.keys() else "demo=null",
         run_dir=lambda w: f"{RESULTS}/trials/.hydra_run/{w.method}_{w.task}_{w.tolerance}_{w.layout}_{w.instance}",
     threads: 1
     shell:
         "yodo trials method={wildcards.method} task={wildcards.task} "
         "tolerance_mm={params.tolerance} obstacle={params.obstacle} instance={wildcards.instance} "
         "trials={params.trials} seed={params.seed} assets_dir={params.assets} "
-        "nunocs_dir={params.nunocs} demo={input.demo} out={output} "
+        "nunocs_dir={params.nunocs} baselines_dir={params.baselines} {params.demo} out={output} "
         "hydra.run.dir={params.run_dir} > {log} 2>&1"
 
 

@@ -51,6 +51,24 @@ properties:
         minimum: 0
         description: seeded cell scenes of the test instances seen through the method's first look (rule eval_nunocs, metrics.json cell_start)
     required: [samples, eval_samples, cell_start_views]
+  baselines:
+    type: object
+    additionalProperties: false
+    description: the baselines' training data, nets and their own accuracy (rules baseline_data, train_kpam, eval_kpam)
+    properties:
+      placements_per_instance:
+        type: integer
+        minimum: 1
+        description: seeded rest poses per training instance, each scanned from the whole camera trajectory
+      ring_azimuths:
+        type: integer
+        minimum: 1
+        description: camera poses per ring of the scanning trajectory (3 distances x 3 elevations), plus the cell's view
+      eval_views:
+        type: integer
+        minimum: 1
+        description: cell scenes of the test instances on which each keypoint net reports its accuracy
+    required: [placements_per_instance, ring_azimuths, eval_views]
   oracle:
     type: object
     additionalProperties: false
@@ -111,7 +129,7 @@ properties:
         uniqueItems: true
         items:
           type: string
-          enum: [ours, ours_no_tracking]
+          enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc]
       trials_per_setting:
         type: integer
         minimum: 1
@@ -147,8 +165,8 @@ properties:
               minItems: 1
               items:
                 type: string
-                enum: [ours, ours_no_tracking]
+                enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc]
               description: the setting's methods (default trials.methods)
           required: [task]
     required: [methods, trials_per_setting, demo_strategy, settings]
-required: [results_dir, seed, profile, camera, categories, assets, nunocs, oracle, demo_clearance_mm, demos, trials]
+required: [results_dir, seed, profile, camera, categories, assets, nunocs, baselines, oracle, demo_clearance_mm, demos, trials]

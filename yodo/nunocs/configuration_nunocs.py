@@ -6,12 +6,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from omegaconf import MISSING
 
 from yodo.assets.config import CategoryConfig
-from yodo.errors import ConfigError, require
+from yodo.errors import dataclass_from_dict, require, require_positive_ints
 
 HEADS = ("bins", "regression")
 NORMS = ("batch", "none")
@@ -104,22 +104,15 @@ class TrainNunocsConfig:
     progress: bool = True  # a rich progress bar on stderr (per-epoch lines are always printed)
 
 
-def _positive_ints(values, key: str) -> None:
-    require(len(values) > 0, key, "must be a non-empty list")
-    for v in values:
-        require(isinstance(v, int) and not isinstance(v, bool) and v > 0, key,
-                f"must be positive integers, got {list(values)}")
-
-
 def validate_nunocs(n: NunocsConfig, prefix: str = "nunocs") -> None:
     def k(name: str) -> str:
         return f"{prefix}.{name}" if prefix else name
 
     require(n.head in HEADS, k("head"), f"must be one of {', '.join(HEADS)}, got {n.head!r}")
     require(2 <= n.bins <= 10000, k("bins"), f"must be in [2, 10000], got {n.bins}")
-    _positive_ints(n.point_widths, k("point_widths"))
-    _positive_ints(n.head_widths, k("head_widths"))
-    _positive_ints(n.scale_widths, k("scale_widths"))
+    require_positive_ints(n.point_widths, k("point_widths"))
+    require_positive_ints(n.head_widths, k("head_widths"))
+    require_positive_ints(n.scale_widths, k("scale_widths"))
     require(n.norm in NORMS, k("norm"), f"must be one of {', '.join(NORMS)}, got {n.norm!r}")
     require(n.points >= 16, k("points"), f"must be >= 16, got {n.points}")
     require(n.num_samples >= 0, k("num_samples"), f"must be >= 0 (0 = all), got {n.num_samples}")
@@ -150,7 +143,7 @@ def validate_nunocs(n: NunocsConfig, prefix: str = "nunocs") -> None:
     require(n.decode_window >= 1, k("decode_window"), f"must be >= 1, got {n.decode_window}")
     require(n.fit_scale in FIT_SCALES, k("fit_scale"), f"must be one of {', '.join(FIT_SCALES)}, got {n.fit_scale!r}")
     require(n.max_points == 0 or n.max_points >= 16, k("max_points"), f"must be 0 or >= 16, got {n.max_points}")
-    _positive_ints(n.polarity_widths, k("polarity_widths"))
+    require_positive_ints(n.polarity_widths, k("polarity_widths"))
     require(n.polarity_points >= 16, k("polarity_points"), f"must be >= 16, got {n.polarity_points}")
     require(n.polarity_end_points >= 8, k("polarity_end_points"), f"must be >= 8, got {n.polarity_end_points}")
     require(n.polarity_epochs >= 1, k("polarity_epochs"), f"must be >= 1, got {n.polarity_epochs}")
@@ -174,8 +167,4 @@ def validate(cfg: TrainNunocsConfig) -> None:
 
 def nunocs_from_dict(d: dict) -> NunocsConfig:
     """Rebuild a NunocsConfig from a checkpoint's dict (unknown keys -> ConfigError)."""
-    names = {f.name for f in fields(NunocsConfig)}
-    unknown = sorted(set(d) - names)
-    if unknown:
-        raise ConfigError(unknown[0], "unknown NUNOCS config key in checkpoint")
-    return NunocsConfig(**{k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in d.items()})
+    return dataclass_from_dict(NunocsConfig, d, "NUNOCS")

@@ -38,6 +38,51 @@ def box_points(start: StartEstimate) -> np.ndarray:
     return (start.segment.points_world - T[:3, 3]) @ T[:3, :3]
 
 
+def perceive_receptacle(frame: Frame, object_mask: np.ndarray, receptacle_mesh: trimesh.Trimesh,
+                        receptacle_kind: str, *, tray: dict | None = None, near_receptacle=None,
+                        cfg: ObserveConfig | None = None) -> np.ndarray:
+    """world_T_receptacle from a robot-free frame without the test object's pixels (a cell
+    lying beside a tray has nearly the footprint of a wall)."""
+    cfg = cfg or ObserveConfig()
+    others = Frame(frame.gray, np.where(object_mask, 0.0, frame.depth).astype(np.float32),
+                   frame.segmentation, frame.intrinsics, frame.world_T_camera, frame.timestamp_s)
+    rec = estimate_receptacle_pose(others, receptacle_mesh, receptacle_kind,
+                                   near_world=near_receptacle,
+                                   segmentation=cfg.segmentation).world_T_receptacle
+    if tray is not None:  # a tray is half-turn symmetric but for its spring
+        pts, _ = backproject(check_depth(others.depth, others.intrinsics), others.intrinsics)
+        rec = spring_end_first(transform(np.asarray(others.world_T_camera, np.float64), pts), rec,
+                               tray)
+    return rec
+
+
+def carry_between_receptacles(targets_rec: np.ndarray, demo: DemoTrajectory, receptacle_kind: str,
+                              receptacle_params: dict | None,
+                              demo_receptacle_params: dict | None) -> np.ndarray:
+    """Demo poses in the demo's receptacle frame carried to the test receptacle's through their
+    task frames (a tray of another length); unchanged without both receptacles' parameters."""
+    if receptacle_params is None or demo_receptacle_params is None:
+        return targets_rec
+    carry = task_frame(receptacle_kind, receptacle_params) @ np.linalg.inv(
+        task_frame(demo.meta["receptacle_kind"], demo_receptacle_params))
+    return np.einsum("ij,njk->nik", carry, targets_rec)
+
+
+def complete_look(start, frame: Frame, world_T_receptacle: np.ndarray, targets_rec: np.ndarray,
+                  anchors_box: np.ndarray, *, task: str, receptacle_mesh: trimesh.Trimesh, spec,
+                  tray: dict | None = None) -> FirstLook:
+    """The look of a start estimate (anything with ``world_T_box``, ``extents`` and
+    ``segment``) and its targets in the receptacle frame: the targets in the world, the
+    task-relevant grasps from the estimated box, and the planning world."""
+    half = np.asarray(start.extents) / 2
+    grasps = grasp_poses(task, start.world_T_box, np.array([-half, half]), spec, tray=tray)
+    obstacles = perceive_obstacles(frame, receptacle_mesh=receptacle_mesh,
+                                   world_T_receptacle=world_T_receptacle,
+                                   object_mask=start.segment.mask)
+    targets = rigid(np.einsum("ij,njk->nik", world_T_receptacle, targets_rec))
+    return FirstLook(start, world_T_receptacle, targets, anchors_box, grasps, obstacles)
+
+
 def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nunocs_model,
                demo: DemoTrajectory, receptacle_mesh: trimesh.Trimesh, receptacle_kind: str,
                masker, spec, tray: dict | None = None, near_receptacle=None,
@@ -51,25 +96,10 @@ def first_look(obs: Observation, background_depth: np.ndarray, *, task: str, nun
     start = estimate_start(obs, background_depth, nunocs_model, masker, cfg)
     targets_rec, anchors = virtual_trajectory(demo, box_points(start), start.pose.nunocs,
                                               transfer=transfer, test_extents=start.extents)
-    if receptacle_params is not None and demo_receptacle_params is not None:
-        kind = demo.meta["receptacle_kind"]
-        carry = task_frame(receptacle_kind, receptacle_params) @ np.linalg.inv(
-            task_frame(kind, demo_receptacle_params))
-        targets_rec = np.einsum("ij,njk->nik", carry, targets_rec)
+    targets_rec = carry_between_receptacles(targets_rec, demo, receptacle_kind, receptacle_params,
+                                            demo_receptacle_params)
     frame = robot_free(obs, masker)
-    # Without the test object: a cell lying beside a tray has nearly the footprint of a wall.
-    others = Frame(frame.gray, np.where(start.segment.mask, 0.0, frame.depth).astype(np.float32),
-                   frame.segmentation, frame.intrinsics, frame.world_T_camera, frame.timestamp_s)
-    rec = estimate_receptacle_pose(others, receptacle_mesh, receptacle_kind,
-                                   near_world=near_receptacle,
-                                   segmentation=cfg.segmentation).world_T_receptacle
-    if tray is not None:  # a tray is half-turn symmetric but for its spring
-        pts, _ = backproject(check_depth(others.depth, others.intrinsics), others.intrinsics)
-        rec = spring_end_first(transform(np.asarray(others.world_T_camera, np.float64), pts), rec,
-                               tray)
-    half = np.asarray(start.extents) / 2
-    grasps = grasp_poses(task, start.world_T_box, np.array([-half, half]), spec, tray=tray)
-    obstacles = perceive_obstacles(frame, receptacle_mesh=receptacle_mesh, world_T_receptacle=rec,
-                                   object_mask=start.segment.mask)
-    return FirstLook(start, rec, rigid(np.einsum("ij,njk->nik", rec, targets_rec)), anchors,
-                     grasps, obstacles)
+    rec = perceive_receptacle(frame, start.segment.mask, receptacle_mesh, receptacle_kind,
+                              tray=tray, near_receptacle=near_receptacle, cfg=cfg)
+    return complete_look(start, frame, rec, targets_rec, anchors, task=task,
+                         receptacle_mesh=receptacle_mesh, spec=spec, tray=tray)

@@ -94,14 +94,23 @@ def centre_on_axis(points_world: np.ndarray, world_T_box: np.ndarray, *,
     return T
 
 
+def segment_start(obs: Observation, background_depth: np.ndarray, masker,
+                  cfg: ObserveConfig | None = None) -> tuple[Frame, Segment]:
+    """The first frame without the robot's pixels, and the test object's segment in it (every
+    method's first look segments the same way)."""
+    cfg = cfg or ObserveConfig()
+    frame = robot_free(obs, masker)
+    seg = object_on_table(frame, background_depth=background_depth, cfg=cfg.segmentation,
+                          max_size_m=cfg.max_object_m, max_height_m=cfg.max_object_height_m)
+    return frame, seg
+
+
 def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model, masker,
                    cfg: ObserveConfig | None = None) -> StartEstimate:
     from yodo.nunocs.infer import predict
 
     cfg = cfg or ObserveConfig()
-    frame = robot_free(obs, masker)
-    seg = object_on_table(frame, background_depth=background_depth, cfg=cfg.segmentation,
-                          max_size_m=cfg.max_object_m, max_height_m=cfg.max_object_height_m)
+    frame, seg = segment_start(obs, background_depth, masker, cfg)
     pose = predict(nunocs_model, seg.points_camera)
     world_T_box = rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs)
     if cfg.centre_on_axis:

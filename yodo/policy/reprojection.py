@@ -88,8 +88,14 @@ def virtual_trajectory(demo: DemoTrajectory, test_points_box: np.ndarray,
         anchor_test = (np.asarray(demo.anchors_nunocs) - 0.5) * np.asarray(test_extents)
     else:
         raise YodoError(f"unknown anchor transfer {transfer!r}; known: {', '.join(TRANSFERS)}")
+    return place_anchors(demo, anchor_test), anchor_test
+
+
+def place_anchors(demo: DemoTrajectory, anchor_test: np.ndarray) -> np.ndarray:
+    """(K, 4, 4) receptacle_T_box: each sub-goal's demo orientation, translated so that the test
+    object's anchor (its box frame, (K, 3)) lands where the demo's anchor was."""
     R, t = demo.subgoals[:, :3, :3], demo.subgoals[:, :3, 3]
     anchor_rec = np.einsum("kij,kj->ki", R, demo.anchors_box) + t  # where the demo's anchor was
     out = demo.subgoals.copy()
-    out[:, :3, 3] = anchor_rec - np.einsum("kij,kj->ki", R, anchor_test)
-    return out, anchor_test
+    out[:, :3, 3] = anchor_rec - np.einsum("kij,kj->ki", R, np.asarray(anchor_test, np.float64))
+    return out

@@ -104,11 +104,12 @@ class Cell:
 
 @dataclass
 class Models:
-    """What the method knows beforehand: the category's NUNOCS model, the parsed demo and the
-    receptacle's CAD model (mesh in its own frame, kind, manifest parameters)."""
+    """What the method knows beforehand: the category's NUNOCS model (a baseline: its own
+    model, ``keypoints``), the parsed demo (None for kPAM, which has none) and the receptacle's
+    CAD model (mesh in its own frame, kind, manifest parameters)."""
 
     nunocs: object
-    demo: DemoTrajectory
+    demo: DemoTrajectory | None
     receptacle_mesh: trimesh.Trimesh
     receptacle_kind: str
     receptacle_params: dict
@@ -117,6 +118,7 @@ class Models:
     # the test one's (a tray of another length), the demo's poses are carried between the two
     # receptacles' task frames (assets.receptacles.task_frame).
     demo_receptacle_params: dict | None = None
+    keypoints: object = None  # kPAM's keypoint net (baselines.kpam.detect.KeypointModel)
 
 
 @functools.lru_cache(maxsize=2)
@@ -131,7 +133,7 @@ def _masker(spec: GripperSpec) -> RobotMasker:
 
 class YodoPolicy:
     def __init__(self, cell: Cell, models: Models, task: str, cfg: YodoPolicyConfig | None = None):
-        if models.demo.meta["task"] != task:
+        if models.demo is not None and models.demo.meta["task"] != task:
             raise YodoError(f"the parsed demo is of {models.demo.meta['task']}, not {task}")
         self.cell, self.models, self.task = cell, models, task
         self.cfg = cfg or YodoPolicyConfig()
@@ -217,13 +219,7 @@ class YodoPolicy:
         obs = self.cell.observe()
         self._now = obs.timestamp_s
         self._next_frame_s = self._now + 1.0 / cfg.camera_rate_hz
-        tray = m.receptacle_params if self.task == "battery_assembly" else None
-        self.look = look = first_look(
-            obs, self.cell.background_depth, task=self.task, nunocs_model=m.nunocs, demo=m.demo,
-            receptacle_mesh=m.receptacle_mesh, receptacle_kind=m.receptacle_kind,
-            masker=self.masker, spec=self.spec, tray=tray, transfer=cfg.anchor_transfer,
-            cfg=cfg.observe, receptacle_params=m.receptacle_params,
-            demo_receptacle_params=m.demo_receptacle_params)
+        self.look = look = self._first_look(obs)
         if cfg.tracking:
             self._tracker = CellTracker(cfg.tracking_cfg, background_depth=self.cell.background_depth,
                                         spec=self.spec)
@@ -265,6 +261,22 @@ class YodoPolicy:
         except MotionFailure:  # let go and open: the verdict says whether the fingers are clear
             pass
         self._enter("done")
+
+    @property
+    def _tray(self) -> dict | None:
+        """The tray's CAD parameters in the assembly task (grasps clear its walls)."""
+        return self.models.receptacle_params if self.task == "battery_assembly" else None
+
+    def _first_look(self, obs: Observation) -> FirstLook:
+        """The start estimate, the targets in the world, grasps and planning world (NUNOCS and
+        the demo: the paper's method; a baseline brings its own)."""
+        cfg, m = self.cfg, self.models
+        return first_look(
+            obs, self.cell.background_depth, task=self.task, nunocs_model=m.nunocs, demo=m.demo,
+            receptacle_mesh=m.receptacle_mesh, receptacle_kind=m.receptacle_kind,
+            masker=self.masker, spec=self.spec, tray=self._tray, transfer=cfg.anchor_transfer,
+            cfg=cfg.observe, receptacle_params=m.receptacle_params,
+            demo_receptacle_params=m.demo_receptacle_params)
 
     def _near_receptacle(self, look: FirstLook) -> np.ndarray:
         """(K,) whether the object's box at each sub-goal comes within ``near_m`` of the

@@ -48,31 +48,43 @@ def box_errors(env, world_T_box: np.ndarray, truth: np.ndarray | None = None) ->
                 turned_over=not flip and c < 0)
 
 
-def cell_start_metrics(assets_root: str | Path, category: str, model, views: int,
-                       seed: int = 0) -> dict:
-    from yodo.perception.robot_mask import RobotMasker
-    from yodo.policy.observe import estimate_start
+def cell_scenes(assets_root: str | Path, category: str, views: int, seed: int = 0):
+    """(the test instances, a generator of (env, instance) after each of ``views`` seeded resets
+    of the category's task env, the test instances in turn); the env closes when it ends."""
     from yodo.sim.oracle_stage import make_env
 
     task, options = SCENES[category]
     env = make_env(task, assets_dir=str(assets_root))
     tests = sorted(e["name"] for e in env._manifest["instances"] if e["split"] == "test")
+
+    def scenes():
+        try:
+            for k in range(views):
+                name = tests[k % len(tests)]
+                env.reset(seed=int(np.random.SeedSequence([seed, k]).generate_state(1)[0] % 2**31),
+                          options=dict(instance=name, **options))
+                yield env, name
+        finally:
+            env.close()
+
+    return tests, scenes()
+
+
+def cell_start_metrics(assets_root: str | Path, category: str, model, views: int,
+                       seed: int = 0) -> dict:
+    from yodo.perception.robot_mask import RobotMasker
+    from yodo.policy.observe import estimate_start
+
+    tests, scenes = cell_scenes(assets_root, category, views, seed)
     masker = RobotMasker(None)
     rows = []
-    try:
-        for k in range(views):
-            name = tests[k % len(tests)]
-            env.reset(seed=int(np.random.SeedSequence([seed, k]).generate_state(1)[0] % 2**31),
-                      options=dict(instance=name, **options))
-            try:
-                est = estimate_start(env.observe(), env.background_depth(), model, masker)
-            except YodoError as e:
-                rows.append(dict(instance=name, failed=str(e)))
-                continue
-            rows.append(dict(instance=name, **box_errors(env, est.world_T_box),
-                             points=est.segment.size))
-    finally:
-        env.close()
+    for env, name in scenes:
+        try:
+            est = estimate_start(env.observe(), env.background_depth(), model, masker)
+        except YodoError as e:
+            rows.append(dict(instance=name, failed=str(e)))
+            continue
+        rows.append(dict(instance=name, **box_errors(env, est.world_T_box), points=est.segment.size))
     ok = [r for r in rows if "failed" not in r]
     col = lambda key: np.array([r[key] for r in ok], float)  # noqa: E731
     out = dict(views=len(rows), failures=len(rows) - len(ok))

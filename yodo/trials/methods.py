@@ -1,11 +1,23 @@
 """The methods a trial can run, by name (``yodo trials method=<name>``): each a factory of a
-policy from the cell, the models the method knows beforehand, the task and the trial's seed.
-A policy has ``run()`` (its motions, raising where it cannot go on) and reports ``phase``,
-``subgoal``, ``timings``, ``last_inch_s``, ``look`` (its first look) and ``tracked``."""
+policy from the cell, the models the method knows beforehand, the task and the trial's seed,
+with the trained model it needs (``model``: NUNOCS, or a baseline's keypoint net) and whether
+it follows the parsed demo. A policy has ``run()`` (its motions, raising where it cannot go on)
+and reports ``phase``, ``subgoal``, ``timings``, ``last_inch_s``, ``look`` (its first look) and
+``tracked``."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
 from yodo.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Method:
+    make: Callable  # (cell, models, task, seed) -> policy
+    model: str  # "nunocs" | "kpam" | "kpam2": the trained model it loads
+    demo: bool  # whether it follows the parsed demo
 
 
 def _yodo(tracking: bool):
@@ -17,13 +29,27 @@ def _yodo(tracking: bool):
     return make
 
 
+def _kpam(variant: str, bc: bool):
+    def make(cell, models, task: str, seed: int):
+        from yodo.baselines.kpam.policy import KpamPolicy, KpamPolicyConfig
+
+        return KpamPolicy(cell, models, task, KpamPolicyConfig(
+            variant=variant, bc=bc, tracking=False, finger_centring=False, seed=seed))
+
+    return make
+
+
 METHODS = {
-    "ours": _yodo(tracking=True),
-    "ours_no_tracking": _yodo(tracking=False),
+    "ours": Method(_yodo(tracking=True), "nunocs", True),
+    "ours_no_tracking": Method(_yodo(tracking=False), "nunocs", True),
+    "kpam": Method(_kpam("kpam", bc=False), "kpam", False),
+    "kpam_bc": Method(_kpam("kpam", bc=True), "kpam", True),
+    "kpam2": Method(_kpam("kpam2", bc=False), "kpam2", False),
+    "kpam2_bc": Method(_kpam("kpam2", bc=True), "kpam2", True),
 }
 
 
-def method(name: str):
+def method(name: str) -> Method:
     if name not in METHODS:
         raise ConfigError("method", f"unknown method {name!r}; known: {', '.join(METHODS)}")
     return METHODS[name]

@@ -34,7 +34,7 @@ LAYOUTS = ("open", "wall")
 
 @dataclass
 class TrialsConfig:
-    method: str = MISSING  # ours | ours_no_tracking
+    method: str = MISSING  # ours | ours_no_tracking | kpam | kpam_bc | kpam2 | kpam2_bc
     task: str = MISSING
     tolerance_mm: Optional[float] = None
     instance: str = MISSING  # a test instance of the task's category
@@ -43,7 +43,8 @@ class TrialsConfig:
     obstacle: bool = False  # the layout with the wall (paper Fig. 5d)
     assets_dir: str = "results/assets"
     nunocs_dir: str = "results/nunocs"
-    demo: str = MISSING  # the parsed demo (parsed.npz of rule parse_demo)
+    baselines_dir: str = "results/baselines"  # <variant>/<category>/model.pt of rule train_kpam
+    demo: Optional[str] = None  # the parsed demo (parsed.npz of rule parse_demo), if the method follows one
     out: str = MISSING
     record_video: bool = False  # a GIF per trial beside out: gray view, tracked box, sub-goal
 
@@ -52,8 +53,9 @@ def validate(cfg: TrialsConfig) -> None:
     from yodo.sim.oracle_stage import validate_setting
     from yodo.trials.methods import method
 
-    method(cfg.method)
+    m = method(cfg.method)
     validate_setting(cfg.task, cfg.tolerance_mm)
+    require(not m.demo or bool(cfg.demo), "demo", f"{cfg.method} follows a parsed demo: set demo=<parsed.npz>")
     require(cfg.trials >= 1, "trials", f"must be >= 1, got {cfg.trials}")
 
 
@@ -130,6 +132,14 @@ def _start_errors(env, policy, truth: _Truth) -> dict:
                start_lateral_err_mm=e["lateral_err_mm"])
     if not e["flip_symmetric"]:
         out["start_polarity_ok"] = not e["turned_over"]
+    det = getattr(look.start, "detection", None)
+    if det is not None:  # a keypoint method's own accuracy at the start
+        from yodo.baselines.keypoints import ordered
+
+        box = np.eye(4)
+        box[:3, 3] = np.mean(env.episode.instance["bounds_m"], axis=0)
+        true_pts, _ = ordered(env.episode.instance, truth.box[0] @ np.linalg.inv(box))
+        out["start_keypoint_err_mm"] = (np.linalg.norm(det.points_world - true_pts, axis=1) * 1e3).tolist()
     return out
 
 
@@ -143,15 +153,27 @@ class Setting:
         from yodo.trials.methods import method
 
         self.cfg = cfg
-        self.factory = method(cfg.method)
-        self.demo = DemoTrajectory.load(cfg.demo, task=cfg.task)
+        self.method = method(cfg.method)
+        self.factory = self.method.make
+        self.demo = DemoTrajectory.load(cfg.demo, task=cfg.task) if self.method.demo else None
         self.env = make_env(cfg.task, assets_dir=cfg.assets_dir, obstacle=cfg.obstacle)
         category = self.env.category
-        self.nunocs = load_model(Path(cfg.nunocs_dir) / category / "model.pt")
-        if self.nunocs.category != category:
+        self.nunocs = self.keypoints = None
+        try:
+            if self.method.model == "nunocs":
+                self.nunocs = load_model(Path(cfg.nunocs_dir) / category / "model.pt")
+                if self.nunocs.category != category:
+                    raise YodoError(f"the NUNOCS model {self.nunocs.path} is of category "
+                                    f"{self.nunocs.category!r}, not {category!r} ({cfg.task})")
+            else:
+                from yodo.baselines.kpam.detect import load_model as load_keypoints
+
+                self.keypoints = load_keypoints(
+                    Path(cfg.baselines_dir) / self.method.model / category / "model.pt",
+                    category=category, variant=self.method.model)
+        except YodoError:
             self.env.close()
-            raise YodoError(f"the NUNOCS model {self.nunocs.path} is of category "
-                            f"{self.nunocs.category!r}, not {category!r} ({cfg.task})")
+            raise
         inst = self.env._instances.get(cfg.instance)
         if inst is None or inst["split"] != "test":
             tests = sorted(n for n, e in self.env._instances.items() if e["split"] == "test")
@@ -176,13 +198,16 @@ class Setting:
                     raise ArtifactError(f"missing receptacle mesh {path} (produced by rule 'assets')")
             self._meshes[rec["name"]] = [trimesh.load(p, force="mesh") for p in paths]
         mesh, *parts = self._meshes[rec["name"]]
-        demo_rec = {r["name"]: r for r in self.env._manifest["receptacles"]}.get(
-            self.demo.meta["receptacle"])
-        if demo_rec is None:
-            raise ArtifactError(f"the demo's receptacle {self.demo.meta['receptacle']!r} is not in "
-                                f"the {self.env.category} manifest (rule 'assets')")
+        demo_params = None
+        if self.demo is not None:
+            demo_rec = {r["name"]: r for r in self.env._manifest["receptacles"]}.get(
+                self.demo.meta["receptacle"])
+            if demo_rec is None:
+                raise ArtifactError(f"the demo's receptacle {self.demo.meta['receptacle']!r} is not "
+                                    f"in the {self.env.category} manifest (rule 'assets')")
+            demo_params = demo_rec["params"]
         return Models(self.nunocs, self.demo, mesh, rec["kind"], rec["params"], parts,
-                      demo_receptacle_params=demo_rec["params"])
+                      demo_receptacle_params=demo_params, keypoints=self.keypoints)
 
     def trial(self, k: int) -> dict:
         from yodo.planning.motion import MotionFailure
@@ -225,7 +250,8 @@ class Setting:
             sim_s=env.elapsed_s - sim0, wall_s=time.perf_counter() - t0)
         if policy is not None:
             record.update(stopped_phase=policy.phase, subgoal=int(policy.subgoal),
-                          subgoals=len(self.demo.subgoals), phases=policy.timings,
+                          subgoals=len(policy.look.targets) if policy.look is not None else None,
+                          phases=policy.timings,
                           last_inch_s=policy.last_inch_s,
                           **_start_errors(env, policy, truth),
                           **_tracker_errors(env, policy, truth),

@@ -1,0 +1,18 @@
+# `yodo baseline-data category=<gear|battery>`: the baselines' training scans (kPAM, DON) of the
+# category's TRAINING instances on the table, from a fixed camera trajectory, keypoints labelled
+# once per placement (yodo/baselines/scan.py documents the shards).
+defaults:
+  - baseline_data_schema
+  - category: gear
+  - _self_
+
+assets_dir: results/assets/${category.name}
+out_dir: results/baselines/data/${category.name}
+
+hydra:
+  run:
+    dir: ${out_dir}/.hydra_run
+  output_subdir: config
+  job:
+    name: baseline_data
+    chdir: false

@@ -1,0 +1,73 @@
+# The baselines (paper Sec. V-B): kPAM's and DON's training data, scans of the TRAINING instances.
+
+
+rule baseline_data:
+    input:
+        f"{RESULTS}/assets/{{category}}",
+    output:
+        directory(f"{RESULTS}/baselines/data/{{category}}"),
+    log:
+        f"{RESULTS}/logs/baseline_data/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/baseline_data/{{category}}.tsv"
+    params:
+        placements=config["baselines"]["placements_per_instance"],
+        azimuths=config["baselines"]["ring_azimuths"],
+        seed=config["seed"],
+    threads: 2
+    shell:
+        "yodo baseline-data category={wildcards.category} assets_dir={input} out_dir={output} "
+        "placements_per_instance={params.placements} ring_azimuths={params.azimuths} "
+        "seed={params.seed} workers={threads} hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+
+
+# kPAM and kPAM 2.0 (variant kpam | kpam2): the keypoint net per category, then its own accuracy
+# on the test instances in fresh cell scenes.
+rule train_kpam:
+    input:
+        f"{RESULTS}/baselines/data/{{category}}",
+    output:
+        model=f"{RESULTS}/baselines/{{variant}}/{{category}}/model.pt",
+        train_log=f"{RESULTS}/baselines/{{variant}}/{{category}}/train_log.json",
+    wildcard_constraints:
+        variant="kpam|kpam2",
+    log:
+        f"{RESULTS}/logs/train_kpam/{{variant}}_{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/train_kpam/{{variant}}_{{category}}.tsv"
+    params:
+        profile=config["profile"],
+        seed=config["seed"],
+        out_dir=lambda w: f"{RESULTS}/baselines/{w.variant}/{w.category}",
+    # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load (NUNOCS).
+    threads: 1
+    resources:
+        gpus=1 if config["profile"] == "paper" else 0,
+    shell:
+        "yodo train-kpam category={wildcards.category} variant={wildcards.variant} "
+        "kpam_net={params.profile} seed={params.seed} data_dir={input} out_dir={params.out_dir} "
+        "progress=false kpam_net.num_threads={threads} "
+        "hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1"
+
+
+rule eval_kpam:
+    input:
+        model=f"{RESULTS}/baselines/{{variant}}/{{category}}/model.pt",
+        assets=f"{RESULTS}/assets/{{category}}",
+    output:
+        f"{RESULTS}/baselines/{{variant}}/{{category}}/metrics.json",
+    wildcard_constraints:
+        variant="kpam|kpam2",
+    log:
+        f"{RESULTS}/logs/eval_kpam/{{variant}}_{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/eval_kpam/{{variant}}_{{category}}.tsv"
+    params:
+        assets=f"{RESULTS}/assets",
+        views=config["baselines"]["eval_views"],
+        seed=config["seed"],
+        run_dir=lambda w: f"{RESULTS}/baselines/{w.variant}/{w.category}/.hydra_run_eval",
+    threads: 1
+    shell:
+        "yodo eval-kpam checkpoint={input.model} assets_dir={params.assets} views={params.views} "
+        "seed={params.seed} out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"
