@@ -1,3 +1,6 @@
+import os
+
+
 # The baselines (paper Sec. V-B): kPAM's and DON's training data, scans of the TRAINING instances.
 
 
@@ -63,7 +66,8 @@ rule eval_kpam:
     benchmark:
         f"{RESULTS}/benchmarks/eval_kpam/{{variant}}_{{category}}.tsv"
     params:
-        assets=f"{RESULTS}/assets",
+        # The task envs take the folder of every category's assets.
+        assets=lambda w, input: os.path.dirname(input.assets),
         views=config["baselines"]["eval_views"],
         seed=config["seed"],
         run_dir=lambda w: f"{RESULTS}/baselines/{w.variant}/{w.category}/.hydra_run_eval",

@@ -72,3 +72,23 @@ def baseline_metric_files():
     methods = set(t["methods"]) | {m for s in t["settings"] for m in s.get("methods", [])}
     variants = sorted({m.removesuffix("_bc") for m in methods if m.startswith("kpam")})
     return [f"{RESULTS}/baselines/{v}/{c}/metrics.json" for v in variants for c in config["categories"]]
+
+
+# What each method loads: its trained model, and the parsed demo if it follows one (kPAM and
+# kPAM 2.0 plan to an optimised goal instead).
+METHOD_MODEL = {"ours": "nunocs", "ours_no_tracking": "nunocs", "kpam": "kpam", "kpam_bc": "kpam",
+                "kpam2": "kpam2", "kpam2_bc": "kpam2"}
+DEMO_FREE_METHODS = ("kpam", "kpam2")
+
+
+def trial_inputs(w):
+    category = TASK_CATEGORY[w.task]
+    model = METHOD_MODEL.get(w.method)
+    if model is None:
+        raise ValueError(f"unknown method {w.method!r} in config trials; known: {', '.join(METHOD_MODEL)}")
+    out = dict(assets=f"{RESULTS}/assets/{category}",
+               model=f"{RESULTS}/nunocs/{category}/model.pt" if model == "nunocs"
+               else f"{RESULTS}/baselines/{model}/{category}/model.pt")
+    if w.method not in DEMO_FREE_METHODS:
+        out["demo"] = f"{RESULTS}/demos/{w.task}/{config['trials']['demo_strategy']}/parsed.npz"
+    return out
