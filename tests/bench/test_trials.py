@@ -21,4 +21,4 @@ def test_trials_bench_rejects_what_it_does_not_know():
     with pytest.raises(ConfigError, match="tasks"):
         run(["tasks=peg_in_hole"])
     with pytest.raises(ConfigError, match="method"):
-        run(["method=kpam"])
+        run(["method=kpam3"])

@@ -5,10 +5,11 @@ simulated seconds of each phase (perception, grasp, planning, catbc), the median
 and the success rate. Trials: ``per_task`` on each task (gear insertion at 0.5 mm), on the test
 instances in turn, placements as the trials stage seeds them.
 
-Args: results=DIR (default results: the pipeline's assets, NUNOCS models and parsed demos; or
-each apart: assets=DIR, nunocs=DIR, demos=DIR holding <task>/<strategy>/parsed.npz),
-method=ours|ours_no_tracking, per_task=N (default 3), seed=N, demo_strategy=human_naive,
-tasks=a,b (default all three).
+Args: results=DIR (default results: the pipeline's assets, NUNOCS models, keypoint nets and
+parsed demos; or each apart: assets=DIR, nunocs=DIR, baselines=DIR holding
+<variant>/<category>/model.pt, demos=DIR holding <task>/<strategy>/parsed.npz),
+method=ours|ours_no_tracking|kpam|kpam_bc|kpam2|kpam2_bc, per_task=N (default 3), seed=N,
+demo_strategy=human_naive, tasks=a,b (default all three).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from yodo.bench.options import parse
 
-DEFAULTS = dict(results="results", assets="", nunocs="", demos="", method="ours", per_task=3,
+DEFAULTS = dict(results="results", assets="", nunocs="", baselines="", demos="", method="ours", per_task=3,
                 seed=0, demo_strategy="human_naive",
                 tasks="gear_insertion,battery_standing,battery_assembly")
 SETTINGS = (("gear_insertion", 0.5, "gear"), ("battery_standing", None, "battery"),
@@ -42,6 +43,7 @@ def run(args: list[str]) -> dict:
     root = opts["results"]
     assets = opts["assets"] or f"{root}/assets"
     nunocs = opts["nunocs"] or f"{root}/nunocs"
+    baselines = opts["baselines"] or f"{root}/baselines"
     demos = opts["demos"] or f"{root}/demos"
     tasks = [t for t in opts["tasks"].split(",") if t]
     unknown = sorted(set(tasks) - {t for t, _, _ in SETTINGS})
@@ -52,7 +54,8 @@ def run(args: list[str]) -> dict:
     for task, tol, category in [s for s in SETTINGS if s[0] in tasks]:
         probe = TrialsConfig(method=opts["method"], task=task, tolerance_mm=tol, instance="",
                              demo=f"{demos}/{task}/{opts['demo_strategy']}/parsed.npz",
-                             assets_dir=assets, nunocs_dir=nunocs, out="", seed=opts["seed"])
+                             assets_dir=assets, nunocs_dir=nunocs, baselines_dir=baselines, out="",
+                             seed=opts["seed"])
         _, manifest = load_manifest(assets, category)
         tests = sorted(e["name"] for e in manifest["instances"] if e["split"] == "test")
         for k in range(opts["per_task"]):
