@@ -1,6 +1,6 @@
 # `yodo baseline-data category=<gear|battery>`: the baselines' training scans (kPAM, DON) of the
 # category's TRAINING instances on the table, from a fixed camera trajectory, keypoints labelled
-# once per placement (yodo/baselines/scan.py documents the shards).
+# once per placement (yodo/datagen/scan.py documents the shards).
 defaults:
   - baseline_data_schema
   - category: gear

@@ -10,8 +10,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-POLICY_SIDE = ("perception", "policy", "nunocs", "demo", "planning", "robot", "baselines/kpam",
-               "baselines/don")
+POLICY_SIDE = ("perception", "policy", "nunocs", "demo", "planning", "robot", "baselines")
 FORBIDDEN = "yodo.sim"
 
 

@@ -2,7 +2,7 @@
 
 For each category with a trained net (``results/baselines/<variant>/<category>/model.pt``):
 its keypoint accuracy and detection time on ``views`` fresh cell scenes of the test instances
-(``yodo.baselines.cell_views``, the policy's own segmentation), and the goal optimiser's solve
+(``yodo.sim.cell_keypoints``, the policy's own segmentation), and the goal optimiser's solve
 time on the task's true keypoints. Figures per net: ``keypoint_err_mm_median`` / ``_p90``,
 ``pair_axis_err_deg_median``, ``axis_err_deg_median`` (kPAM 2.0), ``swapped_fraction``,
 ``detect_ms_median``; per task ``goal_ms_median`` / ``_max`` and ``goal_feasible``.
@@ -53,7 +53,7 @@ def _goal_times(task: str, assets: str, scenes: int, seed: int) -> dict:
 
 
 def run(args: list[str]) -> dict:
-    from yodo.baselines.cell_views import keypoint_metrics
+    from yodo.sim.cell_keypoints import keypoint_metrics
     from yodo.baselines.kpam.detect import load_model
 
     opts, _ = parse(args, DEFAULTS, minimum=dict(views=1))

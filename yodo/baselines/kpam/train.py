@@ -126,7 +126,7 @@ def checkpoint_bytes(model: KeypointNet, cfg: TrainKpamConfig, data_meta: dict, 
 def train(cfg: TrainKpamConfig, console=None) -> dict:
     from rich.console import Console
 
-    from yodo.baselines.scan import load_scans, read_manifest
+    from yodo.datagen.scan import load_scans, read_manifest
 
     n = cfg.kpam_net
     console = console or Console(stderr=True, highlight=False)

@@ -71,7 +71,7 @@ from yodo.errors import ArtifactError, ConfigError, require
 from yodo.sim.camera import CameraConfig
 from yodo.sim.camera import validate as validate_camera
 
-log = logging.getLogger("yodo.baselines.scan")
+log = logging.getLogger("yodo.datagen.scan")
 
 RULE = "baseline_data"
 MANIFEST_VERSION = 1

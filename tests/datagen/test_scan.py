@@ -28,7 +28,7 @@ def _tiny(assets_root, out, *extra):
 
 @pytest.fixture(scope="module")
 def gear_scans(built_assets, tmp_path_factory):
-    from yodo.baselines.scan import scan
+    from yodo.datagen.scan import scan
 
     root, assets = built_assets["gear"]
     out = tmp_path_factory.mktemp("scans")
@@ -40,7 +40,7 @@ def test_labels_reproject_onto_the_segmented_object(gear_scans):
     from scipy.spatial import Delaunay
 
     from yodo.baselines.crop import to_crop
-    from yodo.baselines.scan import load_scans
+    from yodo.datagen.scan import load_scans
     from yodo.observation import Intrinsics
     from yodo.perception.cloud import project, transform
 
@@ -78,7 +78,7 @@ def test_labels_reproject_onto_the_segmented_object(gear_scans):
 
 
 def test_rest_poses_lie_on_the_table(built_assets):
-    from yodo.baselines.scan import rest_pose
+    from yodo.datagen.scan import rest_pose
     from yodo.perception.cloud import transform
 
     for category, upside_down in (("battery", False), ("gear", False), ("gear", True)):
@@ -95,7 +95,7 @@ def test_rest_poses_lie_on_the_table(built_assets):
 
 
 def test_seeded_scans_are_deterministic_across_worker_counts(gear_scans):
-    from yodo.baselines.scan import scan
+    from yodo.datagen.scan import scan
 
     root, _, out, manifest = gear_scans
     again = scan(_tiny(root, out / "b", "workers=2"))
@@ -109,7 +109,7 @@ def test_only_training_instances(gear_scans):
     train = {i["name"] for i in assets["instances"] if i["split"] == "train"}
     test = sorted({i["name"] for i in assets["instances"]} - train)
     assert set(manifest["instances"]) <= train and manifest["split"] == "train"
-    from yodo.baselines.scan import ScanConfig, training_instances
+    from yodo.datagen.scan import ScanConfig, training_instances
 
     assert {e["name"] for _, e in training_instances(ScanConfig(assets_dir=str(root)), assets)} == train
     with pytest.raises(ConfigError, match="test instance"):
@@ -130,7 +130,7 @@ def test_impossible_values_are_refused(tmp_path, override, key):
 
 
 def test_missing_or_corrupt_output_is_refused(gear_scans, tmp_path):
-    from yodo.baselines.scan import load_scans
+    from yodo.datagen.scan import load_scans
     from yodo.datagen.shards import write_shard
 
     _, _, out, manifest = gear_scans
