@@ -117,10 +117,22 @@ def test_smoke_dag_runs_end_to_end(workdir):
             kp = json.loads((results / "baselines" / variant / category / "metrics.json").read_text())
             assert kp["n_test_views"] + kp["failures"] == 2 and "keypoint_err_mm_median" in kp
             assert ("axis_err_deg_median" in kp) == (variant == "kpam2")
+    # DON: a descriptor net per category, each task's keypoints given on its demo, and the
+    # matches' own accuracy on the test instances.
+    for task in ("gear_insertion", "battery_standing", "battery_assembly"):
+        ref = json.loads((results / "baselines" / "don" / "keypoints" / f"{task}.json").read_text())
+        assert ref["task"] == task and len(ref["descriptors"]) == 2 and len(ref["descriptors"][0]) == 3
+    for category in ("gear", "battery"):
+        don = json.loads((results / "baselines" / "don" / category / "metrics.json").read_text())
+        assert don["n_test_views"] + don["failures"] == 2 * len(don["per_task"])
+        if don["n_test_views"]:
+            assert {"match_err_mm_median", "match_err_mm_p90", "within_5mm"} <= set(don)
     for method, task, setting, instance in (("kpam", "gear_insertion", "5.0_open", "gear3"),
                                             ("kpam2_bc", "gear_insertion", "5.0_open", "gear3"),
+                                            ("don", "gear_insertion", "5.0_open", "gear3"),
                                             ("kpam_bc", "battery_standing", "none_open", "battery3"),
-                                            ("kpam2", "battery_standing", "none_open", "battery3")):
+                                            ("kpam2", "battery_standing", "none_open", "battery3"),
+                                            ("don_bc", "battery_standing", "none_open", "battery3")):
         path = results / "trials" / method / task / setting / f"{instance}.jsonl"
         (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
         assert record["method"] == method and isinstance(record["success"], bool)

@@ -13,9 +13,29 @@ import os
 import sys
 
 
+def _pinned_counts(cores: list[int]) -> dict[int, int]:
+    """How many other processes are pinned to each one of cores alone."""
+    counts = dict.fromkeys(cores, 0)
+    me = os.getpid()
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit() or int(entry.name) == me:
+            continue
+        try:
+            with open(f"/proc/{entry.name}/cmdline", "rb") as f:
+                if not f.read(1):  # a kernel thread: per-core by design
+                    continue
+            mine = os.sched_getaffinity(int(entry.name))
+        except OSError:  # gone, or not ours to ask
+            continue
+        if len(mine) == 1 and (c := next(iter(mine))) in counts:
+            counts[c] += 1
+    return counts
+
+
 def pin_one_core(k: int | None = None) -> None:
-    """Run this process on one core: the k-th of those it may use (default: by its pid, so
-    that parallel jobs spread over the cores)."""
+    """Run this process on one core: the k-th of those it may use (default: the one with the
+    fewest processes pinned to it, ties by pid). Choosing by pid alone put two Snakemake jobs
+    with pids of one parity on one core while the other idled, at half speed each."""
     if "open3d" in sys.modules:
         import warnings
 
@@ -23,6 +43,13 @@ def pin_one_core(k: int | None = None) -> None:
                       stacklevel=2)
     if hasattr(os, "sched_setaffinity"):
         cores = sorted(os.sched_getaffinity(0))
-        os.sched_setaffinity(0, {cores[(os.getpid() if k is None else k) % len(cores)]})
+        if k is None:
+            counts = _pinned_counts(cores)
+            low = min(counts.values())
+            free = [c for c in cores if counts[c] == low]
+            core = free[os.getpid() % len(free)]
+        else:
+            core = cores[k % len(cores)]
+        os.sched_setaffinity(0, {core})
     if "cv2" in sys.modules:
         sys.modules["cv2"].setNumThreads(1)

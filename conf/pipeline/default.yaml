@@ -10,7 +10,7 @@ nunocs:
   samples: 8000        # synthetic training samples per category
   eval_samples: 400    # views of held-out test instances in fresh scenes
   cell_start_views: 63    # cell scenes of the test instances through the method's first look (metrics.json cell_start)
-baselines:              # kPAM's (and DON's) training data and nets (rules baseline_data, train_kpam, eval_kpam)
+baselines:              # kPAM's (and DON's) training data and nets (rules baseline_data, train_kpam, eval_kpam, train_don, eval_don)
   placements_per_instance: 2   # rest poses per training instance, each scanned from 91 camera poses
   ring_azimuths: 10
   eval_views: 63               # cell scenes of the test instances: each keypoint net's own accuracy
@@ -35,7 +35,7 @@ demos:                   # one demonstration per task and strategy (rules record
   - {task: battery_standing, strategy: human_naive}
   - {task: battery_assembly, strategy: human_naive}
 trials:                  # the paper's methods on every test instance (rules trials, tables)
-  methods: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc]
+  methods: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc, don, don_bc]
   trials_per_setting: 5  # seeded placements per (task, tolerance, layout, instance), the same for every method
   demo_strategy: human_naive   # which parsed demo of each task the methods imitate
   settings:

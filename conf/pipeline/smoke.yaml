@@ -34,7 +34,7 @@ trials:
   trials_per_setting: 1
   demo_strategy: human_naive
   instances: {gear: [gear3], battery: [battery3]}
-  settings:   # each baseline once: kPAM and kPAM 2.0, with and without the demo
-    - {task: gear_insertion, tolerance_mm: 5.0, methods: [ours, kpam, kpam2_bc]}
-    - {task: battery_standing, methods: [ours, kpam_bc, kpam2]}
+  settings:   # each baseline once: kPAM, kPAM 2.0 and DON, with and without the demo
+    - {task: gear_insertion, tolerance_mm: 5.0, methods: [ours, kpam, kpam2_bc, don]}
+    - {task: battery_standing, methods: [ours, kpam_bc, kpam2, don_bc]}
     - {task: battery_assembly}

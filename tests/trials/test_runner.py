@@ -90,6 +90,23 @@ def test_a_trial_that_raises_does_not_take_the_job_down(cfg, monkeypatch):
                for r in records)
 
 
+def test_a_keypoint_without_depth_is_recorded_as_its_own_failure_reason(cfg, monkeypatch):
+    import yodo.trials.methods as methods
+    from yodo.baselines.don.match import KeypointNoDepth
+
+    def no_depth(policy):  # DON's match of a keypoint on a pixel the camera had no depth for
+        raise KeypointNoDepth("DON's match of keypoint 'bore_top' falls on pixel [3, 4], which has no depth")
+
+    monkeypatch.setitem(methods.METHODS, "ours", methods.Method(_policy(no_depth), "nunocs", True))
+    setting = Setting(cfg)
+    try:
+        record = setting.trial(0)
+    finally:
+        setting.env.close()
+    assert not record["success"] and record["failure_reason"] == "keypoint_no_depth"
+    assert "no depth" in record["failure_detail"]
+
+
 def test_bad_settings_get_one_clear_error(cfg, tmp_path):
     with pytest.raises(ConfigError, match="unknown method 'kpam3'"):
         validate(TrialsConfig(**{**cfg.__dict__, "method": "kpam3"}))

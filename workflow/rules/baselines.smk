@@ -75,3 +75,75 @@ rule eval_kpam:
     shell:
         "yodo eval-kpam checkpoint={input.model} assets_dir={params.assets} views={params.views} "
         "seed={params.seed} out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"
+
+
+# DON: the descriptor net per category, the demo's keypoints in its descriptors per task, then
+# its own correspondence accuracy on the test instances in fresh cell scenes.
+rule train_don:
+    input:
+        data=f"{RESULTS}/baselines/data/{{category}}",
+        assets=f"{RESULTS}/assets/{{category}}",
+    output:
+        model=f"{RESULTS}/baselines/don/{{category}}/model.pt",
+        train_log=f"{RESULTS}/baselines/don/{{category}}/train_log.json",
+    log:
+        f"{RESULTS}/logs/train_don/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/train_don/{{category}}.tsv"
+    params:
+        profile=config["profile"],
+        seed=config["seed"],
+        out_dir=lambda w: f"{RESULTS}/baselines/don/{w.category}",
+    threads: 1
+    resources:
+        gpus=1 if config["profile"] == "paper" else 0,
+    shell:
+        "yodo train-don category={wildcards.category} don_net={params.profile} seed={params.seed} "
+        "data_dir={input.data} assets_dir={input.assets} out_dir={params.out_dir} "
+        "don_net.num_threads={threads} hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1"
+
+
+rule don_keypoints:
+    input:
+        model=lambda w: f"{RESULTS}/baselines/don/{TASK_CATEGORY[w.task]}/model.pt",
+        demo=f"{RESULTS}/demos/{{task}}/{config['trials']['demo_strategy']}/video.npz",
+        truth=f"{RESULTS}/demos/{{task}}/{config['trials']['demo_strategy']}/ground_truth.npz",
+        assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        f"{RESULTS}/baselines/don/keypoints/{{task}}.json",
+    log:
+        f"{RESULTS}/logs/don_keypoints/{{task}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/don_keypoints/{{task}}.tsv"
+    params:
+        demo_dir=lambda w, input: os.path.dirname(input.demo),
+        assets=lambda w, input: os.path.dirname(input.assets),
+        run_dir=lambda w: f"{RESULTS}/baselines/don/keypoints/.hydra_run_{w.task}",
+    threads: 1
+    shell:
+        "yodo don-keypoints demo_dir={params.demo_dir} checkpoint={input.model} "
+        "assets_dir={params.assets} out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"
+
+
+rule eval_don:
+    input:
+        model=f"{RESULTS}/baselines/don/{{category}}/model.pt",
+        references=lambda w: don_reference_files(w.category),
+        assets=f"{RESULTS}/assets/{{category}}",
+    output:
+        f"{RESULTS}/baselines/don/{{category}}/metrics.json",
+    log:
+        f"{RESULTS}/logs/eval_don/{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/eval_don/{{category}}.tsv"
+    params:
+        references=lambda w, input: ",".join(input.references),
+        assets=lambda w, input: os.path.dirname(input.assets),
+        views=config["baselines"]["eval_views"],
+        seed=config["seed"],
+        run_dir=lambda w: f"{RESULTS}/baselines/don/{w.category}/.hydra_run_eval",
+    threads: 1
+    shell:
+        "yodo eval-don checkpoint={input.model} 'references=[{params.references}]' "
+        "assets_dir={params.assets} views={params.views} seed={params.seed} out={output} "
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"

@@ -65,20 +65,29 @@ def trial_files():
     return out
 
 
-# The keypoint nets the configured methods use (kpam, kpam_bc -> kpam; kpam2, kpam2_bc -> kpam2),
-# each with its own accuracy report per category.
-def baseline_metric_files():
+# The baselines' nets the configured methods use (kpam, kpam_bc -> kpam; kpam2, kpam2_bc -> kpam2;
+# don, don_bc -> don), each with its own accuracy report per category.
+def _configured_methods():
     t = config["trials"]
-    methods = set(t["methods"]) | {m for s in t["settings"] for m in s.get("methods", [])}
-    variants = sorted({m.removesuffix("_bc") for m in methods if m.startswith("kpam")})
+    return set(t["methods"]) | {m for s in t["settings"] for m in s.get("methods", [])}
+
+
+def baseline_metric_files():
+    variants = sorted({METHOD_MODEL[m] for m in _configured_methods() if m in METHOD_MODEL} - {"nunocs"})
     return [f"{RESULTS}/baselines/{v}/{c}/metrics.json" for v in variants for c in config["categories"]]
 
 
-# What each method loads: its trained model, and the parsed demo if it follows one (kPAM and
-# kPAM 2.0 plan to an optimised goal instead).
+# DON's keypoints are given per task on its demo: the configured tasks of a category.
+def don_reference_files(category):
+    tasks = sorted({s["task"] for s in config["trials"]["settings"] if TASK_CATEGORY[s["task"]] == category})
+    return [f"{RESULTS}/baselines/don/keypoints/{t}.json" for t in tasks]
+
+
+# What each method loads: its trained model, and the parsed demo if it follows one (kPAM, kPAM 2.0
+# and DON plan to an optimised goal instead); DON also the task's keypoints.
 METHOD_MODEL = {"ours": "nunocs", "ours_no_tracking": "nunocs", "kpam": "kpam", "kpam_bc": "kpam",
-                "kpam2": "kpam2", "kpam2_bc": "kpam2"}
-DEMO_FREE_METHODS = ("kpam", "kpam2")
+                "kpam2": "kpam2", "kpam2_bc": "kpam2", "don": "don", "don_bc": "don"}
+DEMO_FREE_METHODS = ("kpam", "kpam2", "don")
 
 
 def trial_inputs(w):
@@ -89,6 +98,8 @@ def trial_inputs(w):
     out = dict(assets=f"{RESULTS}/assets/{category}",
                model=f"{RESULTS}/nunocs/{category}/model.pt" if model == "nunocs"
                else f"{RESULTS}/baselines/{model}/{category}/model.pt")
+    if model == "don":
+        out["keypoints"] = f"{RESULTS}/baselines/don/keypoints/{w.task}.json"
     if w.method not in DEMO_FREE_METHODS:
         out["demo"] = f"{RESULTS}/demos/{w.task}/{config['trials']['demo_strategy']}/parsed.npz"
     return out

@@ -54,7 +54,7 @@ properties:
   baselines:
     type: object
     additionalProperties: false
-    description: the baselines' training data, nets and their own accuracy (rules baseline_data, train_kpam, eval_kpam)
+    description: the baselines' training data, nets and their own accuracy (rules baseline_data, train_kpam, eval_kpam, train_don, don_keypoints, eval_don)
     properties:
       placements_per_instance:
         type: integer
@@ -129,7 +129,7 @@ properties:
         uniqueItems: true
         items:
           type: string
-          enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc]
+          enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc, don, don_bc]
       trials_per_setting:
         type: integer
         minimum: 1
@@ -165,7 +165,7 @@ properties:
               minItems: 1
               items:
                 type: string
-                enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc]
+                enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc, don, don_bc]
               description: the setting's methods (default trials.methods)
           required: [task]
     required: [methods, trials_per_setting, demo_strategy, settings]

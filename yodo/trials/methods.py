@@ -1,6 +1,7 @@
 """The methods a trial can run, by name (``yodo trials method=<name>``): each a factory of a
 policy from the cell, the models the method knows beforehand, the task and the trial's seed,
-with the trained model it needs (``model``: NUNOCS, or a baseline's keypoint net) and whether
+with the trained model it needs (``model``: NUNOCS, a baseline's keypoint net, or DON's
+descriptor net with the task's keypoints) and whether
 it follows the parsed demo. A policy has ``run()`` (its motions, raising where it cannot go on)
 and reports ``phase``, ``subgoal``, ``timings``, ``last_inch_s``, ``look`` (its first look) and
 ``tracked``."""
@@ -16,7 +17,7 @@ from yodo.errors import ConfigError
 @dataclass(frozen=True)
 class Method:
     make: Callable  # (cell, models, task, seed) -> policy
-    model: str  # "nunocs" | "kpam" | "kpam2": the trained model it loads
+    model: str  # "nunocs" | "kpam" | "kpam2" | "don": the trained model it loads
     demo: bool  # whether it follows the parsed demo
 
 
@@ -46,6 +47,8 @@ METHODS = {
     "kpam_bc": Method(_kpam("kpam", bc=True), "kpam", True),
     "kpam2": Method(_kpam("kpam2", bc=False), "kpam2", False),
     "kpam2_bc": Method(_kpam("kpam2", bc=True), "kpam2", True),
+    "don": Method(_kpam("don", bc=False), "don", False),
+    "don_bc": Method(_kpam("don", bc=True), "don", True),
 }
 
 

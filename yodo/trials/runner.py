@@ -43,7 +43,8 @@ class TrialsConfig:
     obstacle: bool = False  # the layout with the wall (paper Fig. 5d)
     assets_dir: str = "results/assets"
     nunocs_dir: str = "results/nunocs"
-    baselines_dir: str = "results/baselines"  # <variant>/<category>/model.pt of rule train_kpam
+    # <variant>/<category>/model.pt of rules train_kpam, train_don; don/keypoints/<task>.json
+    baselines_dir: str = "results/baselines"
     demo: Optional[str] = None  # the parsed demo (parsed.npz of rule parse_demo), if the method follows one
     out: str = MISSING
     record_video: bool = False  # a GIF per trial beside out: gray view, tracked box, sub-goal
@@ -165,6 +166,15 @@ class Setting:
                 if self.nunocs.category != category:
                     raise YodoError(f"the NUNOCS model {self.nunocs.path} is of category "
                                     f"{self.nunocs.category!r}, not {category!r} ({cfg.task})")
+            elif self.method.model == "don":
+                from yodo.baselines.don.match import DonKeypoints, load_model as load_descriptors
+                from yodo.baselines.don.match import load_reference
+
+                model = load_descriptors(Path(cfg.baselines_dir) / "don" / category / "model.pt",
+                                         category=category)
+                self.keypoints = DonKeypoints(model, load_reference(
+                    Path(cfg.baselines_dir) / "don" / "keypoints" / f"{cfg.task}.json", category=category,
+                    task=cfg.task, descriptor_dim=model.cfg.descriptor_dim))
             else:
                 from yodo.baselines.kpam.detect import load_model as load_keypoints
 
@@ -239,7 +249,8 @@ class Setting:
                 reason, detail = env.blame(failure.reason, str(failure))
             except YodoError as e:
                 perception = policy is None or policy.phase == "perception"
-                reason, detail = env.blame("perception_failed" if perception else "exception", str(e))
+                reason = getattr(e, "failure_reason", None) or ("perception_failed" if perception else "exception")
+                reason, detail = env.blame(reason, str(e))
             except Exception as e:  # a trial that raises is a failure of the method, not the job's
                 reason, detail = env.blame("exception", f"{type(e).__name__}: {e}")
         record = dict(

@@ -3,7 +3,8 @@ import pytest
 import torch
 
 from yodo.baselines.kpam.configuration_kpam import KpamNetConfig
-from yodo.baselines.kpam.modeling_kpam import KeypointNet, integrate, lift
+from yodo.baselines.crop_net import lift
+from yodo.baselines.kpam.modeling_kpam import KeypointNet, integrate
 from yodo.observation import Intrinsics
 from yodo.perception.cloud import project
 

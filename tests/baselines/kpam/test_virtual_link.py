@@ -3,10 +3,9 @@ kPAM policy acts on follows the object from the table to the keypose above the s
 
 import numpy as np
 
-import yodo.baselines.kpam.policy as kpam_policy
 from yodo.baselines.keypoints import ordered
 from yodo.baselines.kpam.configuration_kpam import KpamNetConfig, TrainKpamConfig
-from yodo.baselines.kpam.detect import Detection
+from yodo.baselines.kpam.detect import Detection, KeypointModel
 from yodo.baselines.kpam.modeling_kpam import KeypointNet
 from yodo.baselines.kpam.train import checkpoint_bytes
 from yodo.trials.runner import Setting, TrialsConfig
@@ -34,7 +33,7 @@ def test_the_carried_pose_follows_the_object_when_it_does_not_slip(assets_dir, t
             start["pose"] = env.object_pose
         return Detection(model.keypoints, pts, None, pts, np.zeros((2, 2)), np.zeros(3))
 
-    monkeypatch.setattr(kpam_policy, "detect", true_keypoints)
+    monkeypatch.setattr(KeypointModel, "detect", true_keypoints)
     try:
         record = setting.trial(0)
         moved = np.linalg.norm(env.object_pose[:3, 3] - start["pose"][:3, 3])

@@ -14,8 +14,9 @@ import torch
 
 from yodo.baselines.crop import crop_box, take, to_image
 from yodo.baselines.kpam.configuration_kpam import KpamNetConfig, net_from_dict
-from yodo.baselines.kpam.modeling_kpam import KeypointNet, integrate, lift, net_input, reference_depth
-from yodo.errors import ArtifactError, YodoError
+from yodo.baselines.crop_net import lift, read_checkpoint, reference_depth
+from yodo.baselines.kpam.modeling_kpam import KeypointNet, integrate, net_input
+from yodo.errors import YodoError
 from yodo.perception.cloud import transform
 
 RULE = "train_kpam"
@@ -32,6 +33,9 @@ class KeypointModel:
     crop_margin: float
     crop_min_side_px: float
     path: Path | None = None
+
+    def detect(self, frame, mask: np.ndarray) -> "Detection":
+        return detect(self, frame, mask)
 
 
 @dataclass
@@ -56,19 +60,9 @@ def load_model(path: str | Path, *, category: str | None = None, variant: str | 
     """Load ``model.pt`` of train-kpam; missing/corrupt -> ArtifactError naming the rule, another
     category or variant than asked for -> YodoError."""
     path = Path(path)
-    if not path.is_file():
-        raise ArtifactError(f"missing checkpoint {path} (produced by rule '{RULE}')")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-        if not isinstance(blob, dict) or blob.get("format") != "yodo-kpam":
-            raise ValueError("not a yodo-kpam checkpoint")
-        cfg = net_from_dict(blob["config"])
-        net = KeypointNet(cfg, len(blob["keypoints"]), blob["variant"] == "kpam2")
-        net.load_state_dict(blob["state_dict"])
-    except Exception as e:  # unpickling / shape / key errors all mean the same thing to a user
-        first = (str(e).strip().splitlines() or [""])[0]
-        raise ArtifactError(f"corrupt checkpoint {path}: {type(e).__name__}: {first} (rerun rule '{RULE}')") from e
-    model = KeypointModel(net.eval(), cfg, str(blob["category"]), str(blob["variant"]),
+    blob, net = read_checkpoint(path, "yodo-kpam", RULE, lambda b: KeypointNet(
+        net_from_dict(b["config"]), len(b["keypoints"]), b["variant"] == "kpam2"))
+    model = KeypointModel(net, net_from_dict(blob["config"]), str(blob["category"]), str(blob["variant"]),
                           tuple(blob["keypoints"]), int(blob["crop_size"]), float(blob["crop_margin"]),
                           float(blob["crop_min_side_px"]), path)
     if category is not None and model.category != category:

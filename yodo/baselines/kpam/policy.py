@@ -1,20 +1,21 @@
-"""kPAM and kPAM 2.0 in the cell (paper Sec. V-B), and their BC variants.
+"""kPAM, kPAM 2.0 and DON in the cell (paper Sec. V-B), and their BC variants.
 
 All four share the paper method's machinery (``yodo.policy.yodo_policy``) except where they
 differ from it:
 - **Perception.** The first frame's object segment (the same segmentation as Ours) and the
-  keypoint net's keypoints. The object's frame comes from them: the centre midway between the
+  keypoints of the method's detector (``Models.keypoints.detect``): the keypoint net's (kPAM,
+  kPAM 2.0), or the demo's keypoints matched by their descriptors (DON, ``yodo.baselines.don``). The object's frame comes from them: the centre midway between the
   two keypoints, z along the axis they span (kPAM 2.0: along its predicted orientations), the
   length their distance, the radius the 95th percentile of the segment's distances from that
   axis. The shared grasp module proposes the grasps in that frame.
 - **The object is a virtual link of the hand** from the grasp on: the detected pose carried
   rigidly by the hand's kinematics, no tracker (the kinematic assumption of both methods).
-- **kPAM, kPAM 2.0:** the goal is the task's keypoint optimisation (``goal.py``, costs in
+- **kPAM, kPAM 2.0, DON:** the goal is the task's keypoint optimisation (``goal.py``, costs in
   ``conf/kpam/<task>.yaml``) against the receptacle's estimated pose; the targets are a
   pre-goal, the task file's approach steps and the goal (``GoalResult.waypoints``): RRT* to the
   pre-goal in the same perceived collision world, then straight lines in, release. No force feedback. A goal the optimiser cannot satisfy is the
   recorded failure ``goal_infeasible``.
-- **kPAM BC, kPAM 2.0 BC:** the parsed demo that Ours follows, with the correspondence from the
+- **kPAM BC, kPAM 2.0 BC, DON BC:** the parsed demo that Ours follows, with the correspondence from the
   keypoints instead of NUNOCS (``keypoint_trajectory``), and the same CatBC.
 """
 
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from yodo.baselines.kpam.detect import Detection, detect
+from yodo.baselines.kpam.detect import Detection
 from yodo.observation import Observation
 from yodo.perception.segmentation import Segment
 from yodo.planning.motion import MotionFailure
@@ -34,12 +35,12 @@ from yodo.policy.observe import segment_start
 from yodo.policy.reprojection import DemoTrajectory, place_anchors
 from yodo.policy.yodo_policy import YodoPolicy, YodoPolicyConfig
 
-VARIANTS = ("kpam", "kpam2")
+VARIANTS = ("kpam", "kpam2", "don")  # don: DON's matched keypoints (yodo.baselines.don.match)
 
 
 @dataclass
 class KpamPolicyConfig(YodoPolicyConfig):
-    variant: str = "kpam"  # kpam | kpam2
+    variant: str = "kpam"  # kpam | kpam2 | don
     bc: bool = False  # follow the parsed demo with CatBC instead of the optimised goal
     radius_percentile: float = 95.0
 
@@ -116,7 +117,7 @@ class KpamPolicy(YodoPolicy):
 
         cfg, m = self.cfg, self.models
         frame, seg = segment_start(obs, self.cell.background_depth, self.masker, cfg.observe)
-        det = detect(m.keypoints, frame, seg.mask)
+        det = m.keypoints.detect(frame, seg.mask)
         box, extents = keypoint_frame(det, seg.points_world, cfg.variant, cfg.radius_percentile)
         start = KeypointStart(seg, det, box, extents)
         rec = perceive_receptacle(frame, seg.mask, m.receptacle_mesh, m.receptacle_kind,
@@ -126,7 +127,8 @@ class KpamPolicy(YodoPolicy):
             targets_rec = carry_between_receptacles(targets_rec, m.demo, m.receptacle_kind,
                                                     m.receptacle_params, m.demo_receptacle_params)
         else:
-            goal = solve_goal(self.goal_spec, det.points_world, det.axes_world, variant=cfg.variant,
+            goal = solve_goal(self.goal_spec, det.points_world, det.axes_world,
+                              variant="kpam2" if cfg.variant == "kpam2" else "kpam",
                               world_T_receptacle=rec, receptacle_kind=m.receptacle_kind,
                               receptacle_params=m.receptacle_params,
                               object_radius_m=float(extents[0]) / 2, seed=cfg.seed)

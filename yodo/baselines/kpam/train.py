@@ -16,7 +16,6 @@ category, variant, keypoint names and the crop's size and margin inside) and
 from __future__ import annotations
 
 import dataclasses
-import io
 import math
 import time
 from pathlib import Path
@@ -26,7 +25,9 @@ import torch
 
 from yodo.baselines.crop import to_crop
 from yodo.baselines.kpam.configuration_kpam import KpamNetConfig, TrainKpamConfig
-from yodo.baselines.kpam.modeling_kpam import KeypointNet, count_parameters, integrate, net_input, reference_depth
+from yodo.baselines import crop_net
+from yodo.baselines.crop_net import count_parameters, reference_depth
+from yodo.baselines.kpam.modeling_kpam import KeypointNet, integrate, net_input
 from yodo.errors import ConfigError
 from yodo.io import atomic_write_bytes, atomic_write_json
 
@@ -112,15 +113,9 @@ def evaluate(model: KeypointNet, data: dict, ids: np.ndarray, cfg: KpamNetConfig
 
 
 def checkpoint_bytes(model: KeypointNet, cfg: TrainKpamConfig, data_meta: dict, extra: dict) -> bytes:
-    blob = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "category": cfg.category.name,
-            "variant": cfg.variant, "keypoints": list(data_meta["keypoints"]),
-            "crop_size": int(data_meta["crop_size"]), "crop_margin": float(data_meta["config"]["crop_margin"]),
-            "crop_min_side_px": float(data_meta["config"]["crop_min_side_px"]),
-            "config": dataclasses.asdict(cfg.kpam_net),
-            "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()}, **extra}
-    buf = io.BytesIO()
-    torch.save(blob, buf)
-    return buf.getvalue()
+    return crop_net.checkpoint_bytes(CHECKPOINT_FORMAT, CHECKPOINT_VERSION, model, cfg.category.name, data_meta,
+                                     dataclasses.asdict(cfg.kpam_net),
+                                     {"variant": cfg.variant, "keypoints": list(data_meta["keypoints"]), **extra})
 
 
 def train(cfg: TrainKpamConfig, console=None) -> dict:
@@ -130,11 +125,7 @@ def train(cfg: TrainKpamConfig, console=None) -> dict:
 
     n = cfg.kpam_net
     console = console or Console(stderr=True, highlight=False)
-    if n.device == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("kpam_net.device", "cuda requested but torch sees no CUDA device")
-    device = torch.device(n.device)
-    if device.type == "cpu":
-        torch.set_num_threads(n.num_threads)
+    device = crop_net.torch_device(n.device, n.num_threads, "kpam_net")
     data = load_scans(cfg.data_dir)
     meta = read_manifest(cfg.data_dir)
     if meta["category"] != cfg.category.name:
