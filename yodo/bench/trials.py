@@ -8,7 +8,7 @@ instances in turn, placements as the trials stage seeds them.
 Args: results=DIR (default results: the pipeline's assets, NUNOCS models, keypoint nets and
 parsed demos; or each apart: assets=DIR, nunocs=DIR, baselines=DIR holding
 <variant>/<category>/model.pt, demos=DIR holding <task>/<strategy>/parsed.npz),
-method=ours|ours_no_tracking|kpam|kpam_bc|kpam2|kpam2_bc, per_task=N (default 3), seed=N,
+method=ours|ours_no_tracking|kpam|kpam_bc|kpam2|kpam2_bc|don|don_bc, per_task=N (default 3), seed=N,
 demo_strategy=human_naive, tasks=a,b (default all three).
 """
 

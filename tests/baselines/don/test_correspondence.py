@@ -89,3 +89,12 @@ def test_non_matches_are_farther_than_the_threshold():
     ca, cb = rng.uniform(0, 1, (100, 3)), rng.uniform(0, 1, (100, 3))
     na, nb = corr.nonmatches(ca, np.arange(20), cb, np.ones(100, bool), 10, rng, 0.3)
     assert len(na) > 0 and (np.linalg.norm(ca[na] - cb[nb], axis=1) > 0.3).all()
+
+
+def test_a_solid_of_revolution_has_coordinates_that_no_turn_about_its_axis_changes():
+    bounds = np.array([[-0.01, -0.01, 0.0], [0.01, 0.01, 0.05]])
+    T = np.eye(4)
+    p = np.array([[0.01, 0.0, 0.01], [0.0, -0.01, 0.01], [0.0, 0.0, 0.05]])
+    c = corr.canonical(corr.to_world(T, p), T, bounds, False, symmetric=True)
+    assert np.allclose(c[0], c[1]) and np.allclose(c[0], [1.0, 0.0, 0.2])
+    assert np.allclose(c[2], [0.0, 0.0, 1.0])  # the far end's centre: no longer like the near one

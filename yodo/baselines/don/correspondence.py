@@ -6,14 +6,17 @@
 - **Across instances** (two training instances of the category): matched through their shared
   canonical frame, not through keypoints. A point's canonical coordinates are its place in its
   instance's own frame, scaled by the instance's size: height along the axis as a fraction of
-  the length, and across the axis in units of the radius. Both categories are solids of
-  revolution about their axis, where nothing tells one azimuth from another, so across instances
-  the azimuth is counted from the camera's side (``view_aligned``). A plain gear is the same
-  turned over; its frame is turned so that its axis points up, as its keypoints are labelled.
-  A pixel's match is the other crop's pixel nearest in those coordinates, within
-  ``cross_match_tol``.
+  the length, and across the axis in units of the radius. A plain gear is the same turned over;
+  its frame is turned so that its axis points up, as its keypoints are labelled. A pixel's match
+  is the other crop's pixel nearest in those coordinates, within ``cross_match_tol``.
 - **Non-matches:** random object pixels of the other crop farther than ``nonmatch_min_dist`` in
-  canonical coordinates (the instance's own frame within a scene, view-aligned across).
+  canonical coordinates.
+- **Symmetry.** Both categories are solids of revolution about their axis (``rotation_z``):
+  nothing in an image tells one azimuth about the axis from another. Coordinates that keep the
+  azimuth made points that look alike non-matches, within a scene and across, and the net learnt
+  nothing that told a cell's two ends apart (44 % of cross-instance matches of a keypoint on
+  training views landed on the other end). So for such an instance the coordinates are the
+  distance from the axis and the height alone (``canonical(..., symmetric=True)``).
 
 Pixels are flat indices into a crop (row-major, S x S). A crop pixel's depth is its full-image
 pixel's, ``round(to_image(...))`` (``yodo.baselines.crop``).
@@ -70,9 +73,11 @@ def reprojection_matches(world_a: np.ndarray, valid_a: np.ndarray, world_b: np.n
 
 
 def canonical(points_world: np.ndarray, world_T_object: np.ndarray, bounds: np.ndarray,
-              flip_symmetric: bool, camera_world: np.ndarray | None = None) -> np.ndarray:
-    """(N, 3) canonical coordinates (module docstring); azimuth from the camera's side when
-    ``camera_world`` (the camera centre) is given."""
+              flip_symmetric: bool, camera_world: np.ndarray | None = None,
+              symmetric: bool = False) -> np.ndarray:
+    """(N, 3) canonical coordinates (module docstring): x, y across the axis (the azimuth from
+    the camera's side when ``camera_world``, the camera centre, is given), z along it; for a
+    ``symmetric`` instance (a solid of revolution) the distance from the axis, 0, z."""
     T = np.asarray(world_T_object, np.float64)
     if flip_symmetric and T[2, 2] < 0:  # the instance's z points down: turn it over about x
         T = T @ np.diag([1.0, -1.0, -1.0, 1.0])
@@ -84,7 +89,9 @@ def canonical(points_world: np.ndarray, world_T_object: np.ndarray, bounds: np.n
     Tinv = np.linalg.inv(T)
     p = to_world(Tinv, np.asarray(points_world, np.float64)) - centre
     xy = p[:, :2] / radius
-    if camera_world is not None:
+    if symmetric:
+        xy = np.c_[np.linalg.norm(xy, axis=1), np.zeros(len(xy))]
+    elif camera_world is not None:
         c = to_world(Tinv, np.asarray(camera_world, np.float64)[None])[0] - centre
         a = -np.arctan2(c[1], c[0])
         R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])

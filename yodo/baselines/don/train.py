@@ -38,8 +38,8 @@ class PairData:
     data: dict
     world: np.ndarray  # (N, S*S, 3) float32
     valid: np.ndarray  # (N, S*S) bool: on the object with depth
-    canon: np.ndarray  # (N, S*S, 3) float32, the instance's own frame
-    canon_view: np.ndarray  # (N, S*S, 3) float32, azimuth from the camera's side
+    canon: np.ndarray  # (N, S*S, 3) float32, the instance's own frame (symmetric: radius, 0, z)
+    canon_view: np.ndarray  # (N, S*S, 3) float32, azimuth from the camera's side (the same if symmetric)
     groups: dict  # (instance, placement) -> image ids
     K: object
 
@@ -60,8 +60,10 @@ def prepare(data: dict, meta: dict, assets_manifest: dict) -> PairData:
         w = corr.to_world(T, corr.crop_points_camera(data["depth"][i], data["box"][i], K))
         e = inst[int(data["instance"][i])]
         args = (data["world_T_object"][i], np.asarray(e["bounds_m"]), flip_symmetric(e))
-        world[i], canon[i] = w, corr.canonical(w, *args)
-        canon_view[i] = corr.canonical(w, *args, camera_world=T[:3, 3])
+        symmetric = e.get("symmetry", {}).get("type") == "rotation_z"
+        world[i] = w
+        canon[i] = corr.canonical(w, *args, symmetric=symmetric)
+        canon_view[i] = corr.canonical(w, *args, camera_world=T[:3, 3], symmetric=symmetric)
     valid = (data["mask"] & (data["depth"] > 0)).reshape(N, -1)
     groups: dict = {}
     for i, key in enumerate(zip(data["instance"].tolist(), data["placement"].tolist())):
@@ -188,7 +190,7 @@ def train(cfg: TrainDonConfig, console=None) -> dict:
     log = {"version": 1, "category": cfg.category.name, "profile": n.profile, "seed": cfg.seed,
            "data_dir": str(cfg.data_dir), "views": int(len(pairs_data.valid)),
            "parameters": count_parameters(model), "seconds": round(seconds, 1),
-           "cross_instance": "canonical frame (instance-scaled, azimuth from the camera's side)",
+           "cross_instance": "canonical frame (instance-scaled; radius and height for a solid of revolution)",
            "config": dataclasses.asdict(n), "steps": log_steps}
     out = Path(cfg.out_dir)
     atomic_write_bytes(out / "model.pt", checkpoint_bytes(model.cpu().eval(), cfg, meta,
