@@ -33,4 +33,5 @@ rule all:
         demo_files("parse.png"),
         baseline_metric_files(),
         f"{RESULTS}/tables/trials.md",
+        f"{RESULTS}/paper/summary.json",
     default_target: True

@@ -141,5 +141,13 @@ def test_smoke_dag_runs_end_to_end(workdir):
     for title in ("Gear insertion", "Battery standing", "Battery assembly"):
         assert f"## {title}" in table
     assert (results / "tables" / "trials.csv").exists()
+    # Tables I-III in the paper's layout: the smoke's methods with their records, the rest "not run".
+    paper = (results / "paper" / "tables.md").read_text()
+    for number in ("I", "II", "III"):
+        assert f"## Table {number}:" in paper
+        assert "\\toprule" in (results / "paper" / f"table_{number}.tex").read_text()
+    summary = json.loads((results / "paper" / "summary.json").read_text())["rows"]
+    ran = {(r["table"], r["method"]) for r in summary if r["trials"]}
+    assert ("III", "don") in ran and ("I", "don_bc") in ran and ("II", "kpam") not in ran
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr

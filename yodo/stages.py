@@ -73,7 +73,7 @@ STAGES: dict[str, Stage] = {
         Stage("eval-don", "DON's correspondence accuracy: each task's demo keypoints matched on test instances in fresh cell scenes (metrics.json)",
               "eval_don", "yodo.sim.cell_keypoints:EvalDonConfig", "yodo.sim.cell_keypoints:run_don_stage",
               "yodo.sim.cell_keypoints:validate_don", one_core=True),
-        Stage("tables", "the trial tables (the paper's Tables I-III layout) from trial records: trials.md, trials.csv",
+        Stage("tables", "the trial tables from trial records: results/tables/trials.{md,csv}, and the paper's Tables I-III with intervals and the paper's figures in results/paper/",
               "tables", "yodo.trials.tables:TablesConfig", "yodo.trials.tables:run_stage",
               "yodo.trials.tables:validate"),
     ]

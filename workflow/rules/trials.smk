@@ -36,18 +36,27 @@ rule trials:
 
 rule tables:
     input:
-        trial_files(),
+        records=trial_files(),
+        paper=os.path.join(workflow.basedir, "data", "paper_tables.json"),
     output:
         f"{RESULTS}/tables/trials.md",
         f"{RESULTS}/tables/trials.csv",
+        multiext(f"{RESULTS}/paper/table_I", ".csv", ".tex"),
+        multiext(f"{RESULTS}/paper/table_II", ".csv", ".tex"),
+        multiext(f"{RESULTS}/paper/table_III", ".csv", ".tex"),
+        f"{RESULTS}/paper/tables.md",
+        f"{RESULTS}/paper/failures.csv",
+        f"{RESULTS}/paper/summary.json",
     log:
         f"{RESULTS}/logs/tables/trials.log",
     benchmark:
         f"{RESULTS}/benchmarks/tables/trials.tsv"
     params:
-        inputs=lambda w, input: ",".join(input),
+        inputs=lambda w, input: ",".join(input.records),
         out_dir=lambda w, output: os.path.dirname(output[0]),
+        paper_dir=f"{RESULTS}/paper",
         run_dir=f"{RESULTS}/tables/.hydra_run",
     shell:
-        "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} "
+        "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} paper={input.paper} "
+        "paper_dir={params.paper_dir} "
         "hydra.run.dir={params.run_dir} > {log} 2>&1"

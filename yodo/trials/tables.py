@@ -2,6 +2,8 @@
 (Tables I-III): per task, a row per (method, tolerance, layout), a column per test instance with
 its successes out of its trials, and the total success rate in %; the failure reasons beside.
 Markdown for reading, CSV (one row per method, task, setting and instance) for analysis.
+Beside them, in ``paper_dir``, the paper's own Tables I-III layout with intervals and the paper's
+figures (``yodo.report.paper_tables``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from omegaconf import MISSING
 
 from yodo.errors import require
 from yodo.io import atomic_write_text
+from yodo.report.paper_tables import write as write_paper_tables
 from yodo.trials.runner import read_records
 
 log = logging.getLogger("yodo.tables")
@@ -28,6 +31,8 @@ TASK_TITLES = {"battery_standing": "Battery standing", "battery_assembly": "Batt
 class TablesConfig:
     inputs: list[Any] = field(default_factory=list)  # record files of rule trials
     out_dir: str = MISSING
+    paper: str = "data/paper_tables.json"  # the paper's figures, for the comparison columns
+    paper_dir: str = "results/paper"  # Tables I-III in the paper's layout
 
 
 def validate(cfg: TablesConfig) -> None:
@@ -79,5 +84,6 @@ def run_stage(cfg: TablesConfig) -> None:
     out = Path(cfg.out_dir)
     atomic_write_text(out / "trials.csv", per_instance(df).to_csv(index=False))
     atomic_write_text(out / "trials.md", markdown(df))
-    log.info("%d trials from %d record files -> %s", len(df), len(cfg.inputs), out)
+    write_paper_tables(df, cfg.paper, cfg.paper_dir)
+    log.info("%d trials from %d record files -> %s, %s", len(df), len(cfg.inputs), out, cfg.paper_dir)
     print(markdown(df))

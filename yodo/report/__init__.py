@@ -1,0 +1,1 @@
+"""The paper's tables and figures, made from the trial records alone."""
