@@ -149,5 +149,7 @@ def test_smoke_dag_runs_end_to_end(workdir):
     summary = json.loads((results / "paper" / "summary.json").read_text())["rows"]
     ran = {(r["table"], r["method"]) for r in summary if r["trials"]}
     assert ("III", "don") in ran and ("I", "don_bc") in ran and ("II", "kpam") not in ran
+    for fig in ("fig5c_last_inch", "fig5d_obstacles"):
+        assert (results / "paper" / f"{fig}.png").stat().st_size > 0
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr

@@ -72,3 +72,16 @@ def test_a_method_without_records_reads_not_run_never_zero(tmp_path):
 def test_missing_paper_figures_get_one_clear_error(tmp_path):
     with pytest.raises(ArtifactError, match="paper figures"):
         pt.write(_records(), tmp_path / "none.json", tmp_path)
+
+
+def test_the_figures_come_from_the_records_even_without_a_wall_layout(tmp_path):
+    from yodo.report.figures import write as write_figures
+
+    df = _records()
+    df["last_inch_s"] = 5.0
+    paths = write_figures(df, tmp_path)
+    assert sorted(p.name for p in paths) == ["fig5c_last_inch.png", "fig5c_last_inch.svg",
+                                            "fig5d_obstacles.png", "fig5d_obstacles.svg"]
+    assert all(p.stat().st_size > 1000 for p in paths)
+    assert not list(tmp_path.glob(".*"))  # no temporary file left behind
+    write_figures(df[df.layout == "open"], tmp_path)  # no wall trials: an empty panel, no error

@@ -47,6 +47,8 @@ rule tables:
         f"{RESULTS}/paper/tables.md",
         f"{RESULTS}/paper/failures.csv",
         f"{RESULTS}/paper/summary.json",
+        multiext(f"{RESULTS}/paper/fig5c_last_inch", ".png", ".svg"),
+        multiext(f"{RESULTS}/paper/fig5d_obstacles", ".png", ".svg"),
     log:
         f"{RESULTS}/logs/tables/trials.log",
     benchmark:

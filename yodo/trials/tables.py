@@ -3,7 +3,7 @@
 its successes out of its trials, and the total success rate in %; the failure reasons beside.
 Markdown for reading, CSV (one row per method, task, setting and instance) for analysis.
 Beside them, in ``paper_dir``, the paper's own Tables I-III layout with intervals and the paper's
-figures (``yodo.report.paper_tables``).
+figures (``yodo.report.paper_tables``), and the Fig. 5 panels the records make (``yodo.report.figures``).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from omegaconf import MISSING
 
 from yodo.errors import require
 from yodo.io import atomic_write_text
+from yodo.report.figures import write as write_figures
 from yodo.report.paper_tables import write as write_paper_tables
 from yodo.trials.runner import read_records
 
@@ -85,5 +86,6 @@ def run_stage(cfg: TablesConfig) -> None:
     atomic_write_text(out / "trials.csv", per_instance(df).to_csv(index=False))
     atomic_write_text(out / "trials.md", markdown(df))
     write_paper_tables(df, cfg.paper, cfg.paper_dir)
+    write_figures(df, cfg.paper_dir)
     log.info("%d trials from %d record files -> %s, %s", len(df), len(cfg.inputs), out, cfg.paper_dir)
     print(markdown(df))
