@@ -34,4 +34,6 @@ rule all:
         baseline_metric_files(),
         f"{RESULTS}/tables/trials.md",
         f"{RESULTS}/paper/summary.json",
+        f"{RESULTS}/paper/fig5c_last_inch.png",
+        f"{RESULTS}/paper/fig5d_obstacles.png",
     default_target: True
