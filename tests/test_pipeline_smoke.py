@@ -32,6 +32,7 @@ def workdir(tmp_path_factory):
     shutil.copytree(REPO / "workflow", wd / "workflow")
     shutil.copytree(REPO / "conf" / "pipeline", wd / "conf" / "pipeline")
     shutil.copytree(REPO / "conf" / "category", wd / "conf" / "category")  # the test instances
+    shutil.copytree(REPO / "data", wd / "data")  # the paper's figures, for the tables
     return wd
 
 

@@ -56,7 +56,7 @@ rule tables:
     params:
         inputs=lambda w, input: ",".join(input.records),
         out_dir=lambda w, output: os.path.dirname(output[0]),
-        paper_dir=f"{RESULTS}/paper",
+        paper_dir=lambda w, output: os.path.dirname(output[-1]),
         run_dir=f"{RESULTS}/tables/.hydra_run",
     shell:
         "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} paper={input.paper} "
