@@ -35,6 +35,18 @@ def require_positive_ints(values, key: str) -> None:
                 f"must be positive integers, got {list(values)}")
 
 
+def require_optimiser(n, k, devices=("cpu", "cuda")) -> None:
+    """The checks every trained net's config shares: Adam's rate, its stepped schedule (increasing
+    fractions of the run) and decay, the device and the thread count. ``k(name)`` names a key."""
+    require(n.lr > 0, k("lr"), f"must be > 0, got {n.lr}")
+    require(all(0.0 < m <= 1.0 for m in n.lr_milestones) and list(n.lr_milestones) == sorted(n.lr_milestones),
+            k("lr_milestones"), f"must be increasing fractions in (0, 1], got {list(n.lr_milestones)}")
+    require(0.0 < n.lr_gamma <= 1.0, k("lr_gamma"), f"must be in (0, 1], got {n.lr_gamma}")
+    require(n.weight_decay >= 0, k("weight_decay"), f"must be >= 0, got {n.weight_decay}")
+    require(n.device in devices, k("device"), f"must be one of {', '.join(devices)}, got {n.device!r}")
+    require(n.num_threads >= 1, k("num_threads"), f"must be >= 1, got {n.num_threads}")
+
+
 def dataclass_from_dict(cls, d: dict, what: str):
     """A config dataclass rebuilt from the dict a checkpoint stores (unknown keys ->
     ConfigError naming the first; lists come back as lists)."""

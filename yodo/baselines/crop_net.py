@@ -84,6 +84,25 @@ def torch_device(device: str, num_threads: int, key: str):
     return torch.device(device)
 
 
+def stepped_lr(n, t: int, total: int) -> float:
+    """Adam's rate at step (or epoch) t of total: ``n.lr`` times ``n.lr_gamma`` for each of
+    ``n.lr_milestones`` (fractions of total) passed."""
+    milestones = [max(1, int(round(f * total))) for f in n.lr_milestones]
+    return n.lr * n.lr_gamma ** sum(t >= m for m in milestones)
+
+
+def write_training(out_dir, checkpoint: bytes, log: dict, console, seconds: float) -> None:
+    """A training's two outputs, each atomically: ``model.pt`` and ``train_log.json``."""
+    from pathlib import Path
+
+    from yodo.io import atomic_write_bytes, atomic_write_json
+
+    out = Path(out_dir)
+    atomic_write_bytes(out / "model.pt", checkpoint)
+    atomic_write_json(out / "train_log.json", log)
+    console.print(f"wrote {out / 'model.pt'} and train_log.json ({seconds:.0f} s)")
+
+
 def checkpoint_bytes(fmt: str, version: int, model: nn.Module, category: str, scan_meta: dict,
                      net_config: dict, extra: dict) -> bytes:
     """A crop net's checkpoint: its format, category, the scans' crop settings (detection crops

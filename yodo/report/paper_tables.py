@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections import Counter
 from pathlib import Path
 
 import pandas as pd
@@ -115,10 +114,10 @@ def table_frame(df: pd.DataFrame, summary: list[dict], number: str, task: str) -
 def failures_frame(df: pd.DataFrame) -> pd.DataFrame:
     """Per task and method (open layout), the count of each failure reason."""
     open_ = df[(df.layout == "open") & ~df.success]
-    counts = [dict(task=t, method=NAMES.get(m, m), **Counter(s.failure_reason))
-              for (t, m), s in open_.groupby(["task", "method"], sort=False)]
-    return pd.DataFrame(counts).fillna(0).astype({c: int for c in pd.DataFrame(counts).columns
-                                                  if c not in ("task", "method")}) if counts else pd.DataFrame()
+    if open_.empty:
+        return pd.DataFrame()
+    counts = pd.crosstab([open_.task, open_.method.map(lambda m: NAMES.get(m, m))], open_.failure_reason)
+    return counts.rename_axis(index=["task", "method"], columns=None).reset_index()
 
 
 def markdown(frame: pd.DataFrame) -> str:

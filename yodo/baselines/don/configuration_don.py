@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from omegaconf import MISSING
 
 from yodo.assets.config import CategoryConfig
-from yodo.errors import dataclass_from_dict, require, require_positive_ints
+from yodo.errors import dataclass_from_dict, require, require_optimiser, require_positive_ints
 
 INPUTS = ("gray_depth", "gray")
 DEVICES = ("cpu", "cuda")
@@ -79,15 +79,9 @@ def validate_net(n: DonNetConfig, prefix: str = "don_net") -> None:
             f"must be above cross_match_tol ({n.cross_match_tol}), got {n.nonmatch_min_dist}")
     require(n.steps >= 1, k("steps"), f"must be >= 1, got {n.steps}")
     require(n.batch_pairs >= 1, k("batch_pairs"), f"must be >= 1, got {n.batch_pairs}")
-    require(n.lr > 0, k("lr"), f"must be > 0, got {n.lr}")
-    require(all(0.0 < m <= 1.0 for m in n.lr_milestones) and list(n.lr_milestones) == sorted(n.lr_milestones),
-            k("lr_milestones"), f"must be increasing fractions in (0, 1], got {list(n.lr_milestones)}")
-    require(0.0 < n.lr_gamma <= 1.0, k("lr_gamma"), f"must be in (0, 1], got {n.lr_gamma}")
-    require(n.weight_decay >= 0, k("weight_decay"), f"must be >= 0, got {n.weight_decay}")
+    require_optimiser(n, k, DEVICES)
     require(0.0 <= n.augment_gray < 1.0, k("augment_gray"), f"must be in [0, 1), got {n.augment_gray}")
     require(n.log_every >= 1, k("log_every"), f"must be >= 1, got {n.log_every}")
-    require(n.device in DEVICES, k("device"), f"must be one of {', '.join(DEVICES)}, got {n.device!r}")
-    require(n.num_threads >= 1, k("num_threads"), f"must be >= 1, got {n.num_threads}")
 
 
 def validate(cfg: TrainDonConfig) -> None:

@@ -25,7 +25,7 @@ from yodo.baselines.don.configuration_don import DonNetConfig, TrainDonConfig
 from yodo.baselines.don.loss import contrastive_loss
 from yodo.baselines.don.modeling_don import DescriptorNet, descriptor_input
 from yodo.errors import ConfigError
-from yodo.io import atomic_write_bytes, atomic_write_json, read_json
+from yodo.io import read_json
 
 CHECKPOINT_FORMAT = "yodo-don"
 CHECKPOINT_VERSION = 1
@@ -132,8 +132,7 @@ def draw_pairs(p: PairData, rng: np.random.Generator, n: DonNetConfig, count: in
 
 
 def lr_at(n: DonNetConfig, step: int) -> float:
-    milestones = [max(1, int(round(f * n.steps))) for f in n.lr_milestones]
-    return n.lr * n.lr_gamma ** sum(step >= m for m in milestones)
+    return crop_net.stepped_lr(n, step, n.steps)
 
 
 def checkpoint_bytes(model: DescriptorNet, cfg: TrainDonConfig, meta: dict, extra: dict) -> bytes:
@@ -192,11 +191,9 @@ def train(cfg: TrainDonConfig, console=None) -> dict:
            "parameters": count_parameters(model), "seconds": round(seconds, 1),
            "cross_instance": "canonical frame (instance-scaled; radius and height for a solid of revolution)",
            "config": dataclasses.asdict(n), "steps": log_steps}
-    out = Path(cfg.out_dir)
-    atomic_write_bytes(out / "model.pt", checkpoint_bytes(model.cpu().eval(), cfg, meta,
-                                                          {"seed": cfg.seed, "steps_trained": n.steps}))
-    atomic_write_json(out / "train_log.json", log)
-    console.print(f"wrote {out / 'model.pt'} and train_log.json ({seconds:.0f} s)")
+    crop_net.write_training(cfg.out_dir, checkpoint_bytes(model.cpu().eval(), cfg, meta,
+                                                          {"seed": cfg.seed, "steps_trained": n.steps}),
+                            log, console, seconds)
     return log
 
 

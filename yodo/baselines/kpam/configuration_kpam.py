@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from omegaconf import MISSING
 
 from yodo.assets.config import CategoryConfig
-from yodo.errors import dataclass_from_dict, require, require_positive_ints
+from yodo.errors import dataclass_from_dict, require, require_optimiser, require_positive_ints
 
 VARIANTS = ("kpam", "kpam2")
 DEVICES = ("cpu", "cuda")
@@ -70,11 +70,7 @@ def validate_net(n: KpamNetConfig, prefix: str = "kpam_net") -> None:
     require(n.depth_scale_m > 0, k("depth_scale_m"), f"must be > 0, got {n.depth_scale_m}")
     require(n.epochs >= 1, k("epochs"), f"must be >= 1, got {n.epochs}")
     require(n.batch_size >= 2, k("batch_size"), f"must be >= 2 (BatchNorm), got {n.batch_size}")
-    require(n.lr > 0, k("lr"), f"must be > 0, got {n.lr}")
-    require(all(0.0 < m <= 1.0 for m in n.lr_milestones) and list(n.lr_milestones) == sorted(n.lr_milestones),
-            k("lr_milestones"), f"must be increasing fractions in (0, 1], got {list(n.lr_milestones)}")
-    require(0.0 < n.lr_gamma <= 1.0, k("lr_gamma"), f"must be in (0, 1], got {n.lr_gamma}")
-    require(n.weight_decay >= 0, k("weight_decay"), f"must be >= 0, got {n.weight_decay}")
+    require_optimiser(n, k, DEVICES)
     require(0.0 <= n.val_fraction < 0.5, k("val_fraction"), f"must be in [0, 0.5), got {n.val_fraction}")
     for name in ("lambda_uv", "lambda_depth", "lambda_axis"):
         require(getattr(n, name) >= 0, k(name), f"must be >= 0, got {getattr(n, name)}")
@@ -83,8 +79,6 @@ def validate_net(n: KpamNetConfig, prefix: str = "kpam_net") -> None:
     require(0.0 <= n.augment_gray < 1.0, k("augment_gray"), f"must be in [0, 1), got {n.augment_gray}")
     require(0.0 <= n.augment_mask_drop < 1.0, k("augment_mask_drop"),
             f"must be in [0, 1), got {n.augment_mask_drop}")
-    require(n.device in DEVICES, k("device"), f"must be one of {', '.join(DEVICES)}, got {n.device!r}")
-    require(n.num_threads >= 1, k("num_threads"), f"must be >= 1, got {n.num_threads}")
 
 
 def validate(cfg: TrainKpamConfig) -> None:

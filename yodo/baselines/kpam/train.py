@@ -18,18 +18,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from yodo.baselines.crop import to_crop
-from yodo.baselines.kpam.configuration_kpam import KpamNetConfig, TrainKpamConfig
 from yodo.baselines import crop_net
+from yodo.baselines.crop import to_crop
 from yodo.baselines.crop_net import count_parameters, reference_depth
+from yodo.baselines.kpam.configuration_kpam import KpamNetConfig, TrainKpamConfig
 from yodo.baselines.kpam.modeling_kpam import KeypointNet, integrate, net_input
 from yodo.errors import ConfigError
-from yodo.io import atomic_write_bytes, atomic_write_json
 
 CHECKPOINT_FORMAT = "yodo-kpam"
 CHECKPOINT_VERSION = 1
@@ -84,8 +82,7 @@ def losses(model: KeypointNet, drawn: dict, cfg: KpamNetConfig, crop_size: int) 
 
 
 def lr_at(cfg: KpamNetConfig, epoch: int) -> float:
-    milestones = [max(1, int(round(f * cfg.epochs))) for f in cfg.lr_milestones]
-    return cfg.lr * cfg.lr_gamma ** sum(epoch >= m for m in milestones)
+    return crop_net.stepped_lr(cfg, epoch, cfg.epochs)
 
 
 def _batches(data: dict, ids: np.ndarray, size: int, rng: np.random.Generator | None):
@@ -182,11 +179,9 @@ def train(cfg: TrainKpamConfig, console=None) -> dict:
            "seed": cfg.seed, "data_dir": str(cfg.data_dir), "views_train": int(len(train_ids)),
            "views_val": int(len(val_ids)), "parameters": count_parameters(model),
            "seconds": round(seconds, 1), "config": dataclasses.asdict(n), "epochs": log_epochs}
-    out = Path(cfg.out_dir)
-    atomic_write_bytes(out / "model.pt", checkpoint_bytes(model.cpu(), cfg, meta,
-                                                          {"seed": cfg.seed, "epochs_trained": n.epochs}))
-    atomic_write_json(out / "train_log.json", log)
-    console.print(f"wrote {out / 'model.pt'} and train_log.json ({seconds:.0f} s)")
+    crop_net.write_training(cfg.out_dir, checkpoint_bytes(model.cpu(), cfg, meta,
+                                                          {"seed": cfg.seed, "epochs_trained": n.epochs}),
+                            log, console, seconds)
     return log
 
 
