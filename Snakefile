@@ -15,25 +15,21 @@ validate(config, "workflow/schemas/config.schema.yaml")
 RESULTS = config["results_dir"]
 
 
+report: "workflow/report/workflow.rst"
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/assets.smk"
 include: "workflow/rules/nunocs.smk"
 include: "workflow/rules/oracle.smk"
 include: "workflow/rules/demo.smk"
 include: "workflow/rules/baselines.smk"
+include: "workflow/rules/studies.smk"
 include: "workflow/rules/trials.smk"
 
 
 rule all:
     input:
-        expand(f"{RESULTS}/assets/{{category}}", category=config["categories"]),
-        expand(f"{RESULTS}/nunocs/{{category}}/metrics.json", category=config["categories"]),
-        f"{RESULTS}/oracle/summary.json",
-        demo_files("parse_metrics.json"),
-        demo_files("parse.png"),
-        baseline_metric_files(),
-        f"{RESULTS}/tables/trials.md",
-        f"{RESULTS}/paper/summary.json",
-        f"{RESULTS}/paper/fig5c_last_inch.png",
-        f"{RESULTS}/paper/fig5d_obstacles.png",
+        final_products(),
+        f"{RESULTS}/paper/runtimes.csv",
     default_target: True

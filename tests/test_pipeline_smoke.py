@@ -104,8 +104,8 @@ def test_smoke_dag_runs_end_to_end(workdir):
     for task, setting, instance in (("gear_insertion", "5.0_open", "gear3"),
                                     ("battery_standing", "none_open", "battery3"),
                                     ("battery_assembly", "none_open", "battery3")):
-        path = results / "trials" / "ours" / task / setting / f"{instance}.jsonl"
-        (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
+        path = results / "trials" / "paper" / "ours" / task / f"{setting}.jsonl"
+        (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]  # one instance, one trial
         assert record["task"] == task and record["instance"] == instance
         assert isinstance(record["success"], bool) and "phases" in record, record
         assert record["failure_reason"] != "exception", record["failure_detail"]
@@ -134,9 +134,10 @@ def test_smoke_dag_runs_end_to_end(workdir):
                                             ("kpam_bc", "battery_standing", "none_open", "battery3"),
                                             ("kpam2", "battery_standing", "none_open", "battery3"),
                                             ("don_bc", "battery_standing", "none_open", "battery3")):
-        path = results / "trials" / method / task / setting / f"{instance}.jsonl"
+        path = results / "trials" / "paper" / method / task / f"{setting}.jsonl"
         (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
-        assert record["method"] == method and isinstance(record["success"], bool)
+        assert record["method"] == method and record["instance"] == instance
+        assert isinstance(record["success"], bool)
         assert record["failure_reason"] != "exception", record["failure_detail"]
     table = (results / "tables" / "trials.md").read_text()
     for title in ("Gear insertion", "Battery standing", "Battery assembly"):
@@ -150,7 +151,27 @@ def test_smoke_dag_runs_end_to_end(workdir):
     summary = json.loads((results / "paper" / "summary.json").read_text())["rows"]
     ran = {(r["table"], r["method"]) for r in summary if r["trials"]}
     assert ("III", "don") in ran and ("I", "don_bc") in ran and ("II", "kpam") not in ran
-    for fig in ("fig5c_last_inch", "fig5d_obstacles"):
+    for fig in ("fig5a_placements", "fig5b_strategies", "fig5c_last_inch", "fig5d_obstacles"):
         assert (results / "paper" / f"{fig}.png").stat().st_size > 0
+    # The studies: one trains its own NUNOCS Net and parses the demo with it, one only overrides
+    # the trials and reuses the paper's artifacts; both are compared with the default.
+    own = results / "studies" / "nunocs_regression"
+    assert (own / "nunocs" / "gear" / "model.pt").stat().st_size > 0
+    assert (own / "demos" / "gear_insertion" / "human_naive" / "parsed.npz").exists()
+    assert not (results / "studies" / "depth_noise_x3").exists()
+    for name, change in (("nunocs_regression", "nunocs:nunocs.head=regression"),
+                         ("depth_noise_x3", "trials:camera.depth_noise_sigma_m=0.0006")):
+        path = results / "trials" / name / "ours" / "gear_insertion" / "5.0_open.jsonl"
+        (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
+        assert (record["study"], record["study_kind"], record["study_changes"]) == (name, "ablation", [change])
+        assert record["failure_reason"] != "exception", record["failure_detail"]
+    ablations = json.loads((results / "paper" / "summary.json").read_text())["ablations"]
+    assert {r["study"] for r in ablations} == {"default", "nunocs_regression", "depth_noise_x3"}
+    runtimes = (results / "paper" / "runtimes.md").read_text()
+    assert "| trials |" in runtimes and "| all jobs |" in runtimes
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
     assert "Nothing to be done" in again.stdout + again.stderr
+    # The HTML report: the tables, figures and ablations with their captions.
+    r = _snakemake("--configfile", "conf/pipeline/smoke.yaml", "--report", "results/smoke/report.html", cwd=workdir)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (results / "report.html").stat().st_size > 10000

@@ -76,6 +76,9 @@ STAGES: dict[str, Stage] = {
         Stage("tables", "the trial tables from trial records: results/tables/trials.{md,csv}, and the paper's Tables I-III with intervals and the paper's figures in results/paper/",
               "tables", "yodo.trials.tables:TablesConfig", "yodo.trials.tables:run_stage",
               "yodo.trials.tables:validate"),
+        Stage("runtimes", "the running time per rule of a pipeline run, from its benchmark: files: results/paper/runtimes.{csv,md}",
+              "runtimes", "yodo.report.runtimes:RuntimesConfig", "yodo.report.runtimes:run_stage",
+              "yodo.report.runtimes:validate"),
     ]
 }
 

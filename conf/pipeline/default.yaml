@@ -46,3 +46,26 @@ trials:                  # the paper's methods on every test instance (rules tri
     - {task: battery_assembly}
     - {task: gear_insertion, tolerance_mm: 0.5, obstacle: true, methods: [ours]}   # Fig. 5d
     - {task: battery_assembly, obstacle: true, methods: [ours]}
+# The paper's Fig. 5(b) and the ablations (rule trials under trials/<name>/, then tables): each
+# study is the grid again with one change. The defaults they are compared with are the paper
+# study's (the settings above). Upstream artifacts are reused where a study does not change them:
+# only a `nunocs` override trains a net again, only a `parse` or `nunocs` one parses the demos again.
+studies:
+  - {name: demo_human_pivot, kind: strategy, demo_strategy: human_pivot, methods: [ours],
+     settings: [{task: gear_insertion, tolerance_mm: 0.5}]}
+  - {name: demo_teleop_naive, kind: strategy, demo_strategy: teleop_naive, methods: [ours],
+     settings: [{task: gear_insertion, tolerance_mm: 0.5}]}
+  - {name: no_attention, kind: ablation, parse: [anchor=origin], methods: [ours],
+     settings: &ablation_settings [{task: gear_insertion, tolerance_mm: 0.5}, {task: battery_assembly}]}
+  - {name: nunocs_regression, kind: ablation, nunocs: [nunocs.head=regression], methods: [ours],
+     settings: *ablation_settings}
+  - {name: no_symmetric_loss, kind: ablation, nunocs: [nunocs.symmetric_loss=false], methods: [ours],
+     settings: *ablation_settings}
+  - {name: subgoal_1mm, kind: ablation, parse: [discretisation_mm=1], methods: [ours], settings: *ablation_settings}
+  - {name: subgoal_5mm, kind: ablation, parse: [discretisation_mm=5], methods: [ours], settings: *ablation_settings}
+  - {name: keypose_2cm, kind: ablation, parse: [keypose_distance_m=0.02], methods: [ours],
+     settings: *ablation_settings}
+  - {name: keypose_10cm, kind: ablation, parse: [keypose_distance_m=0.1], methods: [ours],
+     settings: *ablation_settings}
+  - {name: depth_noise_x3, kind: ablation, trials: [camera.depth_noise_sigma_m=0.0006], methods: [ours],
+     settings: *ablation_settings}

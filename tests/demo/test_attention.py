@@ -62,3 +62,14 @@ def test_a_cell_pressing_its_spring_is_anchored_on_its_negative_end(built_assets
         (c,), omega = anchors(T[None], pts, dist)
         assert (c[2] < 0.05 * length) == near_negative_end
     assert omega[0] < 1e-3
+
+
+def test_without_attention_every_anchor_is_the_category_frames_origin(built_assets):
+    inst, rec, mesh, shaft = _load(built_assets, "gear", "gear_train01", "shaft", clearance=0.5)
+    pts = np.asarray(trimesh.sample.sample_surface(mesh, 1000, seed=0)[0])
+    centre = np.asarray(inst["bounds_m"]).mean(0)
+    T = np.repeat(np.eye(4)[None], 3, 0)
+    T[:, 2, 3] = [0.05, 0.02, rec["params"]["base_height_mm"] * 1e-3 + 1e-3]
+    a, omega = anchors(T, pts, ReceptacleDistance(shaft), mode="origin", origin=centre)
+    np.testing.assert_allclose(a, np.repeat(centre[None], 3, 0))
+    assert omega[0] > omega[-1]  # the contact's distance is reported still

@@ -62,7 +62,8 @@ def test_a_parsed_demo_of_another_task_is_refused(tmp_path):
 
     write_npz(tmp_path / "parsed.npz", meta=np.array(repr(dict(task="battery_standing"))),
               subgoals=np.eye(4)[None], anchors_nunocs=np.zeros((1, 3)), extents=np.ones(3),
-              shape_nunocs=np.zeros((1, 3)), keypose_frame=np.array(0))
+              shape_nunocs=np.zeros((1, 3)), keypose_frame=np.array(0), trajectory=np.eye(4)[None],
+              obj_T_box=np.eye(4))
     with pytest.raises(YodoError, match="is of battery_standing, not gear_insertion"):
         DemoTrajectory.load(tmp_path / "parsed.npz", task="gear_insertion")
     (tmp_path / "bad.npz").write_bytes(b"not a zip")

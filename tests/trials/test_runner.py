@@ -33,6 +33,8 @@ def test_a_gear_trial_runs_end_to_end_and_again_the_same(cfg):
         assert key in first, key
     assert set(first["phases"]) == {"perception", "grasp", "planning", "catbc"}
     assert first["layout"] == "open" and first["instance"] == "gear3"
+    assert (first["study"], first["study_kind"], first["study_changes"]) == ("paper", "paper", [])
+    assert first["demo_strategy"] == "human_naive" and set(first["start_placement"]) == {"x_m", "y_m", "axis_deg"}
     assert first["start_trans_err_mm"] < 20.0  # the smoke model: a rough start, still on the gear
     if first["success"]:
         assert first["failure_reason"] is None and first["last_inch_s"] > 0
@@ -44,6 +46,28 @@ def test_a_gear_trial_runs_end_to_end_and_again_the_same(cfg):
         setting.env.close()
     for key in ("seed", "success", "failure_reason", "sim_s", "subgoal", "start_rot_err_deg"):
         assert again[key] == first[key], key
+
+
+def test_instances_in_one_job_give_each_the_trials_it_gets_alone(cfg, tmp_path):
+    alone = Setting(cfg)
+    try:
+        ref = alone.trial(0)
+    finally:
+        alone.env.close()
+    both = TrialsConfig(**{**cfg.__dict__, "instance": None, "instances": ["gear1", "gear3"],
+                           "out": str(tmp_path / "both.jsonl"), "study": "depth_noise_x3",
+                           "study_kind": "ablation", "study_changes": ["trials:camera.dropout_rate=0.01"]})
+    validate(both)
+    run_stage(both)
+    records = read_records(both.out)
+    assert [r["instance"] for r in records] == ["gear1", "gear3"]
+    for key in ("seed", "success", "failure_reason", "sim_s", "subgoal"):
+        assert records[1][key] == ref[key], key
+    assert records[1]["study"] == "depth_noise_x3" and records[1]["study_changes"] == both.study_changes
+    with pytest.raises(ConfigError, match="not both"):
+        validate(TrialsConfig(**{**both.__dict__, "instance": "gear3"}))
+    with pytest.raises(ConfigError, match="instances"):
+        validate(TrialsConfig(**{**both.__dict__, "instances": []}))
 
 
 def _policy(run):

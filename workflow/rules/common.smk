@@ -12,8 +12,20 @@ wildcard_constraints:
     task="gear_insertion|battery_standing|battery_assembly",
     strategy="human_naive|human_pivot|teleop_naive",
     method="[a-z][a-z0-9_]*",
+    study="[a-z][a-z0-9_]*",
     instance="[A-Za-z0-9_]+",
     tolerance="none|[0-9.]+",
+
+
+# The commands that a study reruns with overrides of its own (rules study_train_nunocs,
+# study_parse_demo), one place for both uses.
+TRAIN_NUNOCS = (
+    "yodo train-nunocs category={wildcards.category} nunocs={params.profile} seed={params.seed} "
+    "data_dir={input.data} assets_dir={input.assets} out_dir={params.out_dir} progress=false "
+    "nunocs.num_threads={threads} {params.overrides} hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1")
+PARSE_DEMO = (
+    "yodo parse-demo demo_dir={params.demo_dir} out_dir={params.out_dir} nunocs_dir={params.nunocs} "
+    "assets_dir={params.assets} {params.overrides} hydra.run.dir={params.out_dir}/.hydra_run_parse > {log} 2>&1")
 
 
 # The oracle's settings (config oracle.settings) as per-setting JSON paths, and each task's category.
@@ -40,8 +52,8 @@ def demo_setting(w):
     raise ValueError(f"no demo {w.task}/{w.strategy} in config demos")
 
 
-# The trials (config trials): every setting's record file, one per (method, instance). A
-# setting's instances default to all test instances of its category (conf/category/<name>.yaml).
+# The trials' instances (config trials.instances) default to all test instances of the category
+# (conf/category/<name>.yaml).
 def _test_instances(category):
     import os
 
@@ -51,25 +63,79 @@ def _test_instances(category):
         return [e["name"] for e in yaml.safe_load(f)["test"]]
 
 
-def trial_files():
-    t = config["trials"]
-    chosen = t.get("instances", {})
+# The studies (config studies): the grid of Tables I-III is "paper" (config trials); each other
+# study is a grid of its own with one change: another demo, overrides of the trials, or an own
+# parse of the demo videos (overrides of parse_demo) or an own NUNOCS Net (of train_nunocs).
+# Upstream artifacts are the paper's wherever a study does not change them.
+def study(name):
+    if name == "paper":
+        t = config["trials"]
+        return dict(name="paper", kind="paper", methods=t["methods"], settings=t["settings"])
+    for s in config.get("studies", []):
+        if s["name"] == name:
+            return s
+    raise ValueError(f"no study {name!r} in config studies")
+
+
+def study_names():
+    names = ["paper"] + [s["name"] for s in config.get("studies", [])]
+    if len(set(names)) != len(names):
+        raise ValueError(f"config studies: names must be unique, got {', '.join(names)}")
+    return names
+
+
+def study_nunocs_dir(name):
+    return f"{RESULTS}/studies/{name}/nunocs" if study(name).get("nunocs") else f"{RESULTS}/nunocs"
+
+
+def study_demo(name, task):
+    s = study(name)
+    strategy = s.get("demo_strategy", config["trials"]["demo_strategy"])
+    if not any(d["task"] == task and d["strategy"] == strategy for d in config["demos"]):
+        raise ValueError(f"study {name!r} imitates the {strategy} demo of {task}, which is not in config demos")
+    own = s.get("parse") or s.get("nunocs")
+    return f"{RESULTS}/{f'studies/{name}/' if own else ''}demos/{task}/{strategy}/parsed.npz"
+
+
+def study_changes(name):
+    """What a study changes, as `stage: override` strings (carried into its trial records)."""
+    s = study(name)
+    out = [f"demo_strategy={s['demo_strategy']}"] if "demo_strategy" in s else []
+    for stage in ("nunocs", "parse", "trials"):
+        out += [f"{stage}:{o}" for o in s.get(stage, [])]
+    return out
+
+
+def hydra_list(items):
+    """A Hydra list override's value, quoted for the shell: ['a=b', ...]."""
+    return "'[" + ",".join(f'"{i}"' for i in items) + "]'"
+
+
+def trial_instances(category):
+    return config["trials"].get("instances", {}).get(category) or _test_instances(category)
+
+
+# Each (study, method, setting)'s record file, with every test instance's trials.
+def trial_files(names=None):
     out = []
-    for s in t["settings"]:
-        category = TASK_CATEGORY[s["task"]]
-        tol = s.get("tolerance_mm")
-        setting = f"{'none' if tol is None else float(tol)}_{'wall' if s.get('obstacle') else 'open'}"
-        for method in s.get("methods", t["methods"]):
-            for inst in chosen.get(category) or _test_instances(category):
-                out.append(f"{RESULTS}/trials/{method}/{s['task']}/{setting}/{inst}.jsonl")
+    for name in names or study_names():
+        s = study(name)
+        for setting in s["settings"]:
+            tol = setting.get("tolerance_mm")
+            folder = f"{'none' if tol is None else float(tol)}_{'wall' if setting.get('obstacle') else 'open'}"
+            for method in setting.get("methods", s["methods"]):
+                out.append(f"{RESULTS}/trials/{name}/{method}/{setting['task']}/{folder}.jsonl")
     return out
 
 
 # The baselines' nets the configured methods use (kpam, kpam_bc -> kpam; kpam2, kpam2_bc -> kpam2;
 # don, don_bc -> don), each with its own accuracy report per category.
 def _configured_methods():
-    t = config["trials"]
-    return set(t["methods"]) | {m for s in t["settings"] for m in s.get("methods", [])}
+    out = set()
+    for name in study_names():
+        s = study(name)
+        out |= set(s["methods"]) | {m for setting in s["settings"] for m in setting.get("methods", [])}
+    return out
 
 
 def baseline_metric_files():
@@ -96,10 +162,36 @@ def trial_inputs(w):
     if model is None:
         raise ValueError(f"unknown method {w.method!r} in config trials; known: {', '.join(METHOD_MODEL)}")
     out = dict(assets=f"{RESULTS}/assets/{category}",
-               model=f"{RESULTS}/nunocs/{category}/model.pt" if model == "nunocs"
+               model=f"{study_nunocs_dir(w.study)}/{category}/model.pt" if model == "nunocs"
                else f"{RESULTS}/baselines/{model}/{category}/model.pt")
     if model == "don":
         out["keypoints"] = f"{RESULTS}/baselines/don/keypoints/{w.task}.json"
     if w.method not in DEMO_FREE_METHODS:
-        out["demo"] = f"{RESULTS}/demos/{w.task}/{config['trials']['demo_strategy']}/parsed.npz"
+        out["demo"] = study_demo(w.study, w.task)
     return out
+
+
+# What the run produces (rule all, and what rule runtimes waits for).
+def final_products():
+    return [
+        *expand(f"{RESULTS}/assets/{{category}}", category=config["categories"]),
+        *expand(f"{RESULTS}/nunocs/{{category}}/metrics.json", category=config["categories"]),
+        f"{RESULTS}/oracle/summary.json",
+        *demo_files("parse_metrics.json"),
+        *demo_files("parse.png"),
+        *baseline_metric_files(),
+        f"{RESULTS}/tables/trials.md",
+        f"{RESULTS}/paper/summary.json",
+        *[f"{RESULTS}/paper/{fig}.png" for fig in ("fig5a_placements", "fig5b_strategies",
+                                                   "fig5c_last_inch", "fig5d_obstacles")],
+    ]
+
+
+# The files of results/paper/ that the HTML report (snakemake --report) shows: one entry per
+# format, captioned by workflow/report/<name>.rst.
+def paper_reports(name, exts, category, **labels):
+    import os
+
+    rst = os.path.join(workflow.basedir, "workflow", "report", f"{name}.rst")
+    return [report(f"{RESULTS}/paper/{name}{ext}", caption=rst, category=category,
+                   labels={**labels, "format": ext[1:]}) for ext in exts]

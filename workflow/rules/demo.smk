@@ -42,12 +42,13 @@ rule parse_demo:
         f"{RESULTS}/benchmarks/parse_demo/{{task}}_{{strategy}}.tsv"
     params:
         demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
+        out_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
         nunocs=f"{RESULTS}/nunocs",
         assets=f"{RESULTS}/assets",
+        overrides="",
     threads: 1
     shell:
-        "yodo parse-demo demo_dir={params.demo_dir} nunocs_dir={params.nunocs} "
-        "assets_dir={params.assets} hydra.run.dir={params.demo_dir}/.hydra_run_parse > {log} 2>&1"
+        PARSE_DEMO
 
 
 rule score_demo:

@@ -55,15 +55,14 @@ rule train_nunocs:
         profile=config["profile"],
         seed=config["seed"],
         out_dir=lambda w: f"{RESULTS}/nunocs/{w.category}",
+        overrides="",
     # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load.
     threads: 1
     resources:
         # Cluster profiles map this to a GPU request for the paper profile.
         gpus=1 if config["profile"] == "paper" else 0,
     shell:
-        "yodo train-nunocs category={wildcards.category} nunocs={params.profile} seed={params.seed} "
-        "data_dir={input.data} assets_dir={input.assets} out_dir={params.out_dir} progress=false nunocs.num_threads={threads} "
-        "hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1"
+        TRAIN_NUNOCS
 
 
 rule eval_nunocs:

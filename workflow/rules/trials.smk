@@ -1,37 +1,42 @@
 import os
 
 
-# The paper's methods on the test instances (config trials): one job per (method, task,
-# tolerance, layout, instance) runs its seeded trials and writes one JSON line per trial; the
-# tables are made from those records alone.
+# The paper's methods on the test instances (config trials, the study "paper") and the studies
+# (config studies): one job per (study, method, task, tolerance, layout) runs the seeded trials
+# of every test instance, one start-up and model load for them all (~35-45 trials, minutes), and
+# writes one JSON line per trial; the tables are made from those records alone.
 
 
 rule trials:
     input:
         unpack(trial_inputs),
     output:
-        f"{RESULTS}/trials/{{method}}/{{task}}/{{tolerance}}_{{layout}}/{{instance}}.jsonl",
+        f"{RESULTS}/trials/{{study}}/{{method}}/{{task}}/{{tolerance}}_{{layout}}.jsonl",
     log:
-        f"{RESULTS}/logs/trials/{{method}}/{{task}}_{{tolerance}}_{{layout}}_{{instance}}.log",
+        f"{RESULTS}/logs/trials/{{study}}/{{method}}/{{task}}_{{tolerance}}_{{layout}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/trials/{{method}}/{{task}}_{{tolerance}}_{{layout}}_{{instance}}.tsv"
+        f"{RESULTS}/benchmarks/trials/{{study}}/{{method}}/{{task}}_{{tolerance}}_{{layout}}.tsv"
     params:
         tolerance=lambda w: "null" if w.tolerance == "none" else w.tolerance,
         obstacle=lambda w: "true" if w.layout == "wall" else "false",
         trials=config["trials"]["trials_per_setting"],
         seed=config["seed"],
         assets=f"{RESULTS}/assets",
-        nunocs=f"{RESULTS}/nunocs",
+        nunocs=lambda w: study_nunocs_dir(w.study),
         baselines=f"{RESULTS}/baselines",
         demo=lambda w, input: f"demo={input.demo}" if "demo" in input.keys() else "demo=null",
-        run_dir=lambda w: f"{RESULTS}/trials/.hydra_run/{w.method}_{w.task}_{w.tolerance}_{w.layout}_{w.instance}",
+        study=lambda w: f"study={w.study} study_kind={study(w.study)['kind']} "
+        f"study_changes={hydra_list(study_changes(w.study))}",
+        overrides=lambda w: " ".join(study(w.study).get("trials", [])),
+        instances=lambda w: ",".join(trial_instances(TASK_CATEGORY[w.task])),
+        run_dir=lambda w: f"{RESULTS}/trials/.hydra_run/{w.study}_{w.method}_{w.task}_{w.tolerance}_{w.layout}",
     threads: 1
     shell:
         "yodo trials method={wildcards.method} task={wildcards.task} "
-        "tolerance_mm={params.tolerance} obstacle={params.obstacle} instance={wildcards.instance} "
+        "tolerance_mm={params.tolerance} obstacle={params.obstacle} 'instances=[{params.instances}]' "
         "trials={params.trials} seed={params.seed} assets_dir={params.assets} "
         "nunocs_dir={params.nunocs} baselines_dir={params.baselines} {params.demo} out={output} "
-        "hydra.run.dir={params.run_dir} > {log} 2>&1"
+        "{params.study} {params.overrides} hydra.run.dir={params.run_dir} > {log} 2>&1"
 
 
 rule tables:
@@ -41,14 +46,19 @@ rule tables:
     output:
         f"{RESULTS}/tables/trials.md",
         f"{RESULTS}/tables/trials.csv",
-        multiext(f"{RESULTS}/paper/table_I", ".csv", ".tex"),
-        multiext(f"{RESULTS}/paper/table_II", ".csv", ".tex"),
-        multiext(f"{RESULTS}/paper/table_III", ".csv", ".tex"),
+        *paper_reports("table_I", (".csv", ".tex"), "Tables I-III", table="I"),
+        *paper_reports("table_II", (".csv", ".tex"), "Tables I-III", table="II"),
+        *paper_reports("table_III", (".csv", ".tex"), "Tables I-III", table="III"),
         f"{RESULTS}/paper/tables.md",
-        f"{RESULTS}/paper/failures.csv",
+        *paper_reports("failures", (".csv",), "Tables I-III", table="failure reasons"),
         f"{RESULTS}/paper/summary.json",
-        multiext(f"{RESULTS}/paper/fig5c_last_inch", ".png", ".svg"),
-        multiext(f"{RESULTS}/paper/fig5d_obstacles", ".png", ".svg"),
+        *paper_reports("ablations", (".csv",), "Ablations", table="ablations"),
+        multiext(f"{RESULTS}/paper/ablations", ".md", ".tex"),
+        f"{RESULTS}/paper/strategies.csv",
+        *paper_reports("fig5a_placements", (".png", ".svg"), "Fig. 5", panel="a"),
+        *paper_reports("fig5b_strategies", (".png", ".svg"), "Fig. 5", panel="b"),
+        *paper_reports("fig5c_last_inch", (".png", ".svg"), "Fig. 5", panel="c"),
+        *paper_reports("fig5d_obstacles", (".png", ".svg"), "Fig. 5", panel="d"),
     log:
         f"{RESULTS}/logs/tables/trials.log",
     benchmark:
@@ -61,4 +71,25 @@ rule tables:
     shell:
         "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} paper={input.paper} "
         "paper_dir={params.paper_dir} "
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"
+
+
+# The running time of every job that the run's products needed, per rule, from their benchmark:
+# files; it comes last (its inputs are the other products of rule all).
+rule runtimes:
+    input:
+        products=final_products(),
+    output:
+        *paper_reports("runtimes", (".csv",), "Running time", table="per rule"),
+        f"{RESULTS}/paper/runtimes.md",
+    log:
+        f"{RESULTS}/logs/runtimes/runtimes.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/runtimes/runtimes.tsv"
+    params:
+        benchmarks=f"{RESULTS}/benchmarks",
+        out_dir=lambda w, output: os.path.dirname(output[0]),
+        run_dir=f"{RESULTS}/paper/.hydra_run_runtimes",
+    shell:
+        "yodo runtimes benchmarks_dir={params.benchmarks} out_dir={params.out_dir} "
         "hydra.run.dir={params.run_dir} > {log} 2>&1"

@@ -124,16 +124,11 @@ properties:
     description: the paper's methods on the test instances (rules trials, tables)
     properties:
       methods:
-        type: array
-        minItems: 1
-        uniqueItems: true
-        items:
-          type: string
-          enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc, don, don_bc]
+        $ref: "#/$defs/methods"
       trials_per_setting:
         type: integer
         minimum: 1
-        description: seeded placements per (task, tolerance, layout, instance), the same for every method
+        description: seeded placements per (task, tolerance, layout, instance), the same for every method and study
       demo_strategy:
         type: string
         enum: [human_naive, human_pivot, teleop_naive]
@@ -146,27 +141,75 @@ properties:
           gear: {type: array, items: {type: string}, minItems: 1}
           battery: {type: array, items: {type: string}, minItems: 1}
       settings:
-        type: array
-        minItems: 1
-        items:
-          type: object
-          additionalProperties: false
-          properties:
-            task:
-              type: string
-              enum: [gear_insertion, battery_standing, battery_assembly]
-            tolerance_mm:
-              type: number
-              exclusiveMinimum: 0
-            obstacle:
-              type: boolean
-            methods:
-              type: array
-              minItems: 1
-              items:
-                type: string
-                enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc, don, don_bc]
-              description: the setting's methods (default trials.methods)
-          required: [task]
+        $ref: "#/$defs/settings"
     required: [methods, trials_per_setting, demo_strategy, settings]
+  studies:
+    type: array
+    description: >-
+      Fig. 5(b), the ablations and the disturbance study: the trials' grid again, each with one
+      change (overrides of the stages upstream of the trials, or of the trials). A study's records
+      go to trials/<name>/; the grid of Tables I-III is the study "paper".
+    items:
+      type: object
+      additionalProperties: false
+      properties:
+        name:
+          type: string
+          pattern: "^[a-z][a-z0-9_]*$"
+          not: {const: paper}
+        kind:
+          type: string
+          enum: [strategy, ablation, disturbance]
+          description: strategy = Fig. 5(b), ablation = the ablation table, disturbance = Fig. 5(e)
+        demo_strategy:
+          type: string
+          enum: [human_naive, human_pivot, teleop_naive]
+          description: the demo the study imitates (default trials.demo_strategy; it must be in demos)
+        nunocs:
+          $ref: "#/$defs/overrides"
+          description: overrides of `yodo train-nunocs`; the study trains a NUNOCS Net of its own and parses its demos with it
+        parse:
+          $ref: "#/$defs/overrides"
+          description: overrides of `yodo parse-demo`; the study parses the demo video again
+        trials:
+          $ref: "#/$defs/overrides"
+          description: overrides of `yodo trials`
+        methods:
+          $ref: "#/$defs/methods"
+        settings:
+          $ref: "#/$defs/settings"
+      required: [name, kind, methods, settings]
 required: [results_dir, seed, profile, camera, categories, assets, nunocs, baselines, oracle, demo_clearance_mm, demos, trials]
+$defs:
+  methods:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items:
+      type: string
+      enum: [ours, ours_no_tracking, kpam, kpam_bc, kpam2, kpam2_bc, don, don_bc]
+  overrides:
+    type: array
+    items:
+      type: string
+      pattern: "^[A-Za-z_][A-Za-z0-9_.]*=[^'\\s]+$"
+      description: one Hydra override, key=value, no spaces or quotes
+  settings:
+    type: array
+    minItems: 1
+    items:
+      type: object
+      additionalProperties: false
+      properties:
+        task:
+          type: string
+          enum: [gear_insertion, battery_standing, battery_assembly]
+        tolerance_mm:
+          type: number
+          exclusiveMinimum: 0
+        obstacle:
+          type: boolean
+        methods:
+          $ref: "#/$defs/methods"
+          description: the setting's methods (default the study's, or trials.methods)
+      required: [task]

@@ -52,19 +52,18 @@ def run(args: list[str]) -> dict:
                           f"{', '.join(t for t, _, _ in SETTINGS)}")
     records = []
     for task, tol, category in [s for s in SETTINGS if s[0] in tasks]:
-        probe = TrialsConfig(method=opts["method"], task=task, tolerance_mm=tol, instance="",
-                             demo=f"{demos}/{task}/{opts['demo_strategy']}/parsed.npz",
-                             assets_dir=assets, nunocs_dir=nunocs, baselines_dir=baselines, out="",
-                             seed=opts["seed"])
         _, manifest = load_manifest(assets, category)
         tests = sorted(e["name"] for e in manifest["instances"] if e["split"] == "test")
-        for k in range(opts["per_task"]):
-            cfg = TrialsConfig(**{**probe.__dict__, "instance": tests[k % len(tests)]})
-            setting = Setting(cfg)
-            try:
+        setting = Setting(TrialsConfig(method=opts["method"], task=task, tolerance_mm=tol, instances=tests,
+                                       demo=f"{demos}/{task}/{opts['demo_strategy']}/parsed.npz",
+                                       assets_dir=assets, nunocs_dir=nunocs, baselines_dir=baselines, out="",
+                                       seed=opts["seed"]))
+        try:
+            for k in range(opts["per_task"]):
+                setting.select(tests[k % len(tests)])
                 records.append(setting.trial(k // len(tests)))
-            finally:
-                setting.env.close()
+        finally:
+            setting.env.close()
     wall = np.array([r["wall_s"] for r in records])
     timed = [r["phases"] for r in records if "phases" in r]  # a trial that raised early has none
     phases = {p: {f"{kind}_median": float(np.median([t[p][kind] for t in timed])) if timed else None

@@ -25,13 +25,15 @@ def attention(omega: np.ndarray) -> np.ndarray:
     return 1.0 - e / e.sum()
 
 
-MODES = ("centroid", "argmax")
+# "origin": no attention, the anchor fixed at the category frame's origin (the ablation).
+MODES = ("centroid", "argmax", "origin")
 
 
 def anchors(rec_T_obj: np.ndarray, model_points: np.ndarray, distance: ReceptacleDistance, *,
-            mode: str = "centroid", contact_m: float = 5e-4) -> tuple[np.ndarray, np.ndarray]:
+            mode: str = "centroid", contact_m: float = 5e-4,
+            origin=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
     """(each pose's anchor point (K, 3) in the object's frame, the contact's Omega (K,) in
-    metres: the nearest point's)."""
+    metres: the nearest point's). ``origin``: the category frame's origin, the object frame."""
     if mode not in MODES:
         raise ValueError(f"anchor mode {mode!r}; known: {', '.join(MODES)}")
     pts = np.asarray(model_points, np.float64)
@@ -41,6 +43,8 @@ def anchors(rec_T_obj: np.ndarray, model_points: np.ndarray, distance: Receptacl
         k = int(np.argmax(attention(om)))
         if mode == "argmax":
             out.append(pts[k])
+        elif mode == "origin":
+            out.append(np.asarray(origin, np.float64))
         else:
             w = np.exp(-(om - om[k]) / contact_m)
             out.append(w @ pts / w.sum())

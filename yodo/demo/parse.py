@@ -32,6 +32,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import open3d as o3d
@@ -71,13 +72,15 @@ class RefineConfig:
 @dataclass
 class ParseDemoConfig:
     demo_dir: str = MISSING  # results/demos/<task>/<strategy>: reads video.npz, writes parsed.*
+    # Where parsed.* go instead (a study's own parse of the same video, e.g. another keypose).
+    out_dir: Optional[str] = None
     nunocs_dir: str = "results/nunocs"  # <nunocs_dir>/<category>/model.pt
     assets_dir: str = "results/assets"
     keypose_distance_m: float = 0.05
     discretisation_mm: float = 2.0
     discretisation_deg: float = 2.0
     model_points: int = 2000  # the demo object's NUNOCS shape: points sampled on its CAD model
-    anchor: str = "centroid"  # centroid (of the contact) | argmax (the paper's): attention.py
+    anchor: str = "centroid"  # centroid (of the contact) | argmax (the paper's) | origin (none): attention.py
     anchor_contact_m: float = 5e-4  # the centroid's weights fall by e every this much farther
     seed: int = 0
     # The tracker's tolerance (1 mm + 0.1 %), not the datagen default's 3 mm + 0.5 %, which
@@ -294,8 +297,8 @@ def parse(cfg: ParseDemoConfig) -> dict:
     validate(cfg)
     timings = {}
     t_all = time.perf_counter()
-    out = Path(cfg.demo_dir)
-    video = DemoVideo.load(out / "video.npz")
+    video = DemoVideo.load(Path(cfg.demo_dir) / "video.npz")
+    out = Path(cfg.out_dir or cfg.demo_dir)
     meta = video.meta
     models = load_models(cfg.assets_dir, meta)
     model_path = Path(cfg.nunocs_dir) / meta["category"] / "model.pt"
@@ -347,7 +350,7 @@ def parse(cfg: ParseDemoConfig) -> dict:
                      step_deg=cfg.discretisation_deg, symmetric_axis=models.symmetric_axis,
                      origin=centre)
     anchor_pts, anchor_omega = anchors(rec_T_obj[sub], pts, distance, mode=cfg.anchor,
-                                       contact_m=cfg.anchor_contact_m)
+                                       contact_m=cfg.anchor_contact_m, origin=centre)
     timings["trajectory_ms"] = (time.perf_counter() - t) * 1e3
     timings["total_s"] = time.perf_counter() - t_all
 
@@ -394,4 +397,4 @@ def run_stage(cfg: ParseDemoConfig) -> None:
     s = parse(cfg)  # `yodo parse-demo` runs on one core (Stage.one_core): the same parse every run
     print(f"parse-demo: {s['task']} {s['strategy']}: {s['frames']} frames tracked at "
           f"{s['frames_per_s']:.0f} frames/s, keypose at frame {s['keypose_frame']}, "
-          f"{s['n_subgoals']} sub-goals -> {cfg.demo_dir}")
+          f"{s['n_subgoals']} sub-goals -> {cfg.out_dir or cfg.demo_dir}")

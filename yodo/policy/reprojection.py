@@ -12,7 +12,7 @@ pose estimated in the test scene takes them to the world.
 from __future__ import annotations
 
 import ast
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +35,8 @@ class DemoTrajectory:
     extents: np.ndarray  # (3,) the demo object's box, metres
     shape_nunocs: np.ndarray  # (M, 3) the demo object's NUNOCS shape
     keypose: int  # index of the keypose's frame in the demo video
+    # (4, 4) receptacle_T_box of the demo object in the video's first frame, as parsed (Fig. 5a)
+    start: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     @property
     def anchors_box(self) -> np.ndarray:
@@ -48,7 +50,8 @@ class DemoTrajectory:
             meta = ast.literal_eval(str(a["meta"]))
             demo = cls(meta=meta, subgoals=rigid(a["subgoals"]), anchors_nunocs=a["anchors_nunocs"],
                        extents=a["extents"], shape_nunocs=a["shape_nunocs"],
-                       keypose=int(a["keypose_frame"]))
+                       keypose=int(a["keypose_frame"]),
+                       start=rigid(a["trajectory"][:1] @ a["obj_T_box"])[0])
         except (KeyError, ValueError, SyntaxError) as e:
             raise ArtifactError(f"corrupt parsed demo {path}: {e!r} (rerun rule '{RULE}')") from None
         if task is not None and meta["task"] != task:

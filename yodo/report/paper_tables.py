@@ -142,7 +142,8 @@ def latex(frame: pd.DataFrame, caption: str) -> str:
                       r"\end{tabular}}", r"\end{table}"]) + "\n"
 
 
-def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path) -> list[dict]:
+def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies: list[dict] = ()) -> list[dict]:
+    """The tables of the paper study's records; ``studies``: the ablation rows, for summary.json."""
     from yodo.io import atomic_write_json, atomic_write_text
 
     paper = load_paper(paper_path)
@@ -161,5 +162,6 @@ def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path) -> list
     md.append("## Failure reasons (open layout)\n\n" + (markdown(fails) if not fails.empty else "none\n"))
     atomic_write_text(out / "failures.csv", fails.to_csv(index=False))
     atomic_write_text(out / "tables.md", "\n".join(md))
-    atomic_write_json(out / "summary.json", {"source": str(paper_path), "rows": summary})
+    atomic_write_json(out / "summary.json", {"source": str(paper_path), "rows": summary,
+                                             "ablations": list(studies)})
     return summary

@@ -77,7 +77,7 @@ def validate_summary(cfg: OracleSummaryConfig) -> None:
     require(len(cfg.inputs) > 0, "inputs", "needs at least one per-setting JSON of `yodo oracle`")
 
 
-def make_env(task: str, *, assets_dir: str, obstacle: bool = False, cell=None):
+def make_env(task: str, *, assets_dir: str, obstacle: bool = False, cell=None, camera=None):
     """The task's ManiSkill env (unwrapped), with one clear error for an unknown task."""
     import gymnasium as gym
 
@@ -90,6 +90,8 @@ def make_env(task: str, *, assets_dir: str, obstacle: bool = False, cell=None):
     task_cfg = TaskConfig(assets_dir=str(assets_dir), obstacle=obstacle)
     if cell is not None:
         task_cfg.cell = cell
+    if camera is not None:
+        task_cfg.camera = camera
     env = gym.make(TASK_IDS[task], task=task_cfg)
     return env.unwrapped
 

@@ -1,7 +1,7 @@
 """The ``trials`` stage: ``yodo trials method=<m> task=<t> [tolerance_mm=] instance=<i> trials=5``
-runs one setting's trials of one method on one test instance and writes one JSON line per
-trial to ``out`` (``results/trials/<method>/<task>/<tolerance or none>_<layout>/<instance>.jsonl``),
-atomically once all have run.
+runs one setting's trials of one method on one test instance (or, ``instances=[...]``, on
+several in one job: the pipeline's ``results/trials/<study>/<method>/<task>/<tolerance or
+none>_<layout>.jsonl``) and writes one JSON line per trial to ``out``, atomically once all have run.
 
 Placements are seeded by (seed, task, tolerance, layout, instance, trial index) and nothing of
 the method, so every method meets the same scenes. The policy runs inside the env's
@@ -17,12 +17,14 @@ import json
 import logging
 import time
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 from omegaconf import MISSING
+
+from yodo.sim.camera import CameraConfig
 
 from yodo.errors import ArtifactError, ConfigError, YodoError, require
 from yodo.io import atomic_write_text
@@ -37,7 +39,10 @@ class TrialsConfig:
     method: str = MISSING  # ours | ours_no_tracking | kpam | kpam_bc | kpam2 | kpam2_bc
     task: str = MISSING
     tolerance_mm: Optional[float] = None
-    instance: str = MISSING  # a test instance of the task's category
+    instance: Optional[str] = None  # a test instance of the task's category
+    # Or several, run one after the other in one job (the pipeline's: a setting's test instances),
+    # so that they share one start-up, env and model load.
+    instances: list[str] = field(default_factory=list)
     trials: int = 5
     seed: int = 0
     obstacle: bool = False  # the layout with the wall (paper Fig. 5d)
@@ -48,16 +53,36 @@ class TrialsConfig:
     demo: Optional[str] = None  # the parsed demo (parsed.npz of rule parse_demo), if the method follows one
     out: str = MISSING
     record_video: bool = False  # a GIF per trial beside out: gray view, tracked box, sub-goal
+    camera: CameraConfig = field(default_factory=CameraConfig)  # the cell camera's sensor model
+    # The study these trials belong to (config studies: Fig. 5b, the ablations): "paper" is the
+    # grid of Tables I-III; kind and changes (its overrides) are carried into every record.
+    study: str = "paper"
+    study_kind: str = "paper"
+    study_changes: list[str] = field(default_factory=list)
+
+
+STUDY_KINDS = ("paper", "strategy", "ablation", "disturbance")
 
 
 def validate(cfg: TrialsConfig) -> None:
+    from yodo.sim.camera import validate as validate_camera
     from yodo.sim.oracle_stage import validate_setting
     from yodo.trials.methods import method
 
     m = method(cfg.method)
+    validate_camera(cfg.camera, "camera")
+    require(cfg.study_kind in STUDY_KINDS, "study_kind",
+            f"must be one of {', '.join(STUDY_KINDS)}, got {cfg.study_kind!r}")
     validate_setting(cfg.task, cfg.tolerance_mm)
     require(not m.demo or bool(cfg.demo), "demo", f"{cfg.method} follows a parsed demo: set demo=<parsed.npz>")
     require(cfg.trials >= 1, "trials", f"must be >= 1, got {cfg.trials}")
+    require(bool(cfg.instance) != bool(cfg.instances), "instances",
+            "give one test instance (instance=<name>) or a list (instances=[<name>,...]), not both")
+    require(len(set(instance_list(cfg))) == len(instance_list(cfg)), "instances", "must not repeat an instance")
+
+
+def instance_list(cfg: TrialsConfig) -> list[str]:
+    return [cfg.instance] if cfg.instance else [str(i) for i in cfg.instances]
 
 
 def layout(obstacle: bool) -> str:
@@ -124,6 +149,15 @@ def _belief_errors(env, policy, truth: _Truth) -> dict:
     return out
 
 
+def placement(rec_T_box: np.ndarray) -> dict:
+    """Where an object starts relative to the receptacle (Fig. 5a): its box centre in the
+    receptacle frame and, for an object lying down, the heading of its axis (category z)."""
+    x, y = (float(v) for v in rec_T_box[:2, 3])
+    z = rec_T_box[:3, 2]
+    lying = float(np.hypot(z[0], z[1])) > 0.7
+    return dict(x_m=x, y_m=y, axis_deg=float(np.degrees(np.arctan2(z[1], z[0]))) if lying else None)
+
+
 def _start_errors(env, policy, truth: _Truth) -> dict:
     look = getattr(policy, "look", None)
     if look is None or not truth.box:
@@ -145,7 +179,8 @@ def _start_errors(env, policy, truth: _Truth) -> dict:
 
 
 class Setting:
-    """One (method, task, tolerance, layout, instance): the env and the method's models."""
+    """One (method, task, tolerance, layout) on its test instances: the env and the method's
+    models, loaded once; ``select`` picks the instance the next trials place."""
 
     def __init__(self, cfg: TrialsConfig):
         from yodo.nunocs.infer import load_model
@@ -157,7 +192,8 @@ class Setting:
         self.method = method(cfg.method)
         self.factory = self.method.make
         self.demo = DemoTrajectory.load(cfg.demo, task=cfg.task) if self.method.demo else None
-        self.env = make_env(cfg.task, assets_dir=cfg.assets_dir, obstacle=cfg.obstacle)
+        self.env = make_env(cfg.task, assets_dir=cfg.assets_dir, obstacle=cfg.obstacle,
+                            camera=cfg.camera)
         category = self.env.category
         self.nunocs = self.keypoints = None
         try:
@@ -184,16 +220,20 @@ class Setting:
         except YodoError:
             self.env.close()
             raise
-        inst = self.env._instances.get(cfg.instance)
-        if inst is None or inst["split"] != "test":
-            tests = sorted(n for n, e in self.env._instances.items() if e["split"] == "test")
-            self.env.close()
-            raise ConfigError("instance", f"{cfg.instance!r} is not a test instance of "
-                              f"{category}; test instances: {', '.join(tests)}")
-        self.options = dict(instance=cfg.instance)
+        tests = sorted(n for n, e in self.env._instances.items() if e["split"] == "test")
+        for name in instance_list(cfg):
+            if name not in tests:
+                self.env.close()
+                raise ConfigError("instance", f"{name!r} is not a test instance of "
+                                  f"{category}; test instances: {', '.join(tests)}")
+        self.options = {}
         if cfg.task not in TOLERANCE_FREE_TASKS:
             self.options["clearance_mm"] = cfg.tolerance_mm
+        self.select(instance_list(cfg)[0])
         self._meshes = {}
+
+    def select(self, instance: str) -> None:
+        self.instance = self.options["instance"] = instance
 
     def models(self):
         import trimesh
@@ -225,10 +265,11 @@ class Setting:
         from yodo.sim.recording import CameraSampler
 
         cfg, env = self.cfg, self.env
-        seed = placement_seed(cfg.seed, cfg.task, cfg.tolerance_mm, cfg.obstacle, cfg.instance, k)
+        seed = placement_seed(cfg.seed, cfg.task, cfg.tolerance_mm, cfg.obstacle, self.instance, k)
         env.reset(seed=seed, options=self.options)
         truth = _Truth(env)
         truth()  # the scene as the first frame shows it
+        start = placement(np.linalg.inv(env.receptacle_pose) @ truth.box[0])
         env.control_listeners.append(truth)
         cell = Cell(env.observe, env.command, 1.0 / env.task.cell.control_hz, env.background_depth())
         policy = None
@@ -254,9 +295,14 @@ class Setting:
             except Exception as e:  # a trial that raises is a failure of the method, not the job's
                 reason, detail = env.blame("exception", f"{type(e).__name__}: {e}")
         record = dict(
+            study=cfg.study, study_kind=cfg.study_kind, study_changes=list(cfg.study_changes),
             method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
-            layout=layout(cfg.obstacle), instance=cfg.instance, trial=k, seed=seed,
-            receptacle=env.episode.receptacle["name"], success=bool(ok),
+            layout=layout(cfg.obstacle), instance=self.instance, trial=k, seed=seed,
+            receptacle=env.episode.receptacle["name"],
+            demo_strategy=self.demo.meta.get("strategy") if self.demo is not None else None,
+            start_placement=start,
+            demo_start_placement=placement(self.demo.start) if self.demo is not None else None,
+            success=bool(ok),
             failure_reason=None if ok else reason, failure_detail=detail,
             sim_s=env.elapsed_s - sim0, wall_s=time.perf_counter() - t0)
         if policy is not None:
@@ -293,17 +339,20 @@ def run_trials(cfg: TrialsConfig) -> list[dict]:
     from yodo.sim.oracle_stage import frozen_heap
 
     setting = Setting(cfg)
+    names = instance_list(cfg)
     records = []
     try:
         with frozen_heap():
-            for k in range(cfg.trials):
-                r = setting.trial(k)
-                records.append(r)
-                log.info("%s %s %s %s trial %d/%d: %s%s (%.1f s sim, %.1f s wall)", cfg.method,
-                         cfg.task, setting_name(cfg.tolerance_mm, cfg.obstacle), cfg.instance,
-                         k + 1, cfg.trials, "success" if r["success"] else "failure",
-                         "" if r["success"] else f" ({r['failure_reason']}: {r['failure_detail'][:200]})",
-                         r["sim_s"], r["wall_s"])
+            for i, name in enumerate(names):
+                setting.select(name)
+                for k in range(cfg.trials):
+                    r = setting.trial(k)
+                    records.append(r)
+                    log.info("%s %s %s %s (%d/%d) trial %d/%d: %s%s (%.1f s sim, %.1f s wall)", cfg.method,
+                             cfg.task, setting_name(cfg.tolerance_mm, cfg.obstacle), name, i + 1, len(names),
+                             k + 1, cfg.trials, "success" if r["success"] else "failure",
+                             "" if r["success"] else f" ({r['failure_reason']}: {r['failure_detail'][:200]})",
+                             r["sim_s"], r["wall_s"])
     finally:
         setting.env.close()
     return records
@@ -313,7 +362,7 @@ def run_stage(cfg: TrialsConfig) -> None:
     records = run_trials(cfg)
     atomic_write_text(cfg.out, "".join(json.dumps(r) + "\n" for r in records))
     log.info("%s %s %s %s: %d/%d -> %s", cfg.method, cfg.task,
-             setting_name(cfg.tolerance_mm, cfg.obstacle), cfg.instance,
+             setting_name(cfg.tolerance_mm, cfg.obstacle), ",".join(instance_list(cfg)),
              sum(r["success"] for r in records), len(records), cfg.out)
 
 

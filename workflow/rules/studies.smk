@@ -1,0 +1,50 @@
+# The studies' own upstream artifacts (config studies): a NUNOCS Net trained with the study's
+# overrides on the paper's data, and the demo videos parsed again with the study's overrides
+# (and its net). A study that changes neither reuses the paper's; its trials are rule trials'.
+
+
+rule study_train_nunocs:
+    input:
+        data=f"{RESULTS}/nunocs/{{category}}/data_train",
+        assets=f"{RESULTS}/assets/{{category}}",
+    output:
+        model=f"{RESULTS}/studies/{{study}}/nunocs/{{category}}/model.pt",
+        train_log=f"{RESULTS}/studies/{{study}}/nunocs/{{category}}/train_log.json",
+    log:
+        f"{RESULTS}/logs/study_train_nunocs/{{study}}_{{category}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/study_train_nunocs/{{study}}_{{category}}.tsv"
+    params:
+        profile=config["profile"],
+        seed=config["seed"],
+        out_dir=lambda w: f"{RESULTS}/studies/{w.study}/nunocs/{w.category}",
+        overrides=lambda w: " ".join(study(w.study).get("nunocs", [])),
+    threads: 1
+    resources:
+        gpus=1 if config["profile"] == "paper" else 0,
+    shell:
+        TRAIN_NUNOCS
+
+
+rule study_parse_demo:
+    input:
+        video=f"{RESULTS}/demos/{{task}}/{{strategy}}/video.npz",
+        model=lambda w: f"{study_nunocs_dir(w.study)}/{TASK_CATEGORY[w.task]}/model.pt",
+        assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        parsed=f"{RESULTS}/studies/{{study}}/demos/{{task}}/{{strategy}}/parsed.npz",
+        summary=f"{RESULTS}/studies/{{study}}/demos/{{task}}/{{strategy}}/parsed.json",
+        picture=f"{RESULTS}/studies/{{study}}/demos/{{task}}/{{strategy}}/parse.png",
+    log:
+        f"{RESULTS}/logs/study_parse_demo/{{study}}_{{task}}_{{strategy}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/study_parse_demo/{{study}}_{{task}}_{{strategy}}.tsv"
+    params:
+        demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
+        out_dir=lambda w: f"{RESULTS}/studies/{w.study}/demos/{w.task}/{w.strategy}",
+        nunocs=lambda w: study_nunocs_dir(w.study),
+        assets=f"{RESULTS}/assets",
+        overrides=lambda w: " ".join(study(w.study).get("parse", [])),
+    threads: 1
+    shell:
+        PARSE_DEMO
