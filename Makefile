@@ -10,13 +10,23 @@ STAMP  := $(VENV)/.installed
 CORES  ?= 2
 export PATH := $(BIN):$(PATH)
 
-.PHONY: reproduce test install system-deps clean-results
+.PHONY: reproduce test report install system-deps clean-results
 
 reproduce: install
 	snakemake --cores $(CORES)
 
 test: install
 	pytest
+
+# The HTML report of the full run, then opened in headless Chromium (Debian's package, installed
+# here if missing): every table and figure is checked to render, with a screenshot of each.
+report: install
+	snakemake --cores $(CORES) --report results/report.html
+	@if ! command -v chromium >/dev/null; then \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq chromium; \
+	fi
+	$(BIN)/python -m yodo.report.browser results/report.html --out results/report_check
 
 install: system-deps $(STAMP)
 

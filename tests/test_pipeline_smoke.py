@@ -175,3 +175,19 @@ def test_smoke_dag_runs_end_to_end(workdir):
     r = _snakemake("--configfile", "conf/pipeline/smoke.yaml", "--report", "results/smoke/report.html", cwd=workdir)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (results / "report.html").stat().st_size > 10000
+
+
+@pytest.mark.browser
+def test_the_report_renders_in_chromium(workdir, tmp_path):
+    """The smoke run's HTML report in a real browser (skipped where Chromium is not installed:
+    `make report` installs it)."""
+    from yodo.report.browser import check
+
+    report = workdir / "results" / "smoke" / "report.html"
+    if shutil.which("chromium") is None or not report.is_file():
+        pytest.skip("needs Chromium and the smoke run's report (test_smoke_dag_runs_end_to_end)")
+    found = check(report, tmp_path)
+    shown = {c: {e: v for e, v in entries.items() if v.get("shown")} for c, entries in found.items()}
+    assert len(shown["Tables I-III"]) == 4 and all(v["table_rows"] >= 3 for v in shown["Tables I-III"].values())
+    assert len(shown["Fig. 5"]) == 4 and all(v["image_px"][0] > 300 for v in shown["Fig. 5"].values())
+    assert len(shown["Ablations"]) == 1 and len(shown["Running time"]) == 1

@@ -46,19 +46,23 @@ rule tables:
     output:
         f"{RESULTS}/tables/trials.md",
         f"{RESULTS}/tables/trials.csv",
-        *paper_reports("table_I", (".csv", ".tex"), "Tables I-III", table="I"),
-        *paper_reports("table_II", (".csv", ".tex"), "Tables I-III", table="II"),
-        *paper_reports("table_III", (".csv", ".tex"), "Tables I-III", table="III"),
+        *paper_reports("table_I", (".html", ".csv", ".tex"), "Tables I-III", table="I"),
+        *paper_reports("table_II", (".html", ".csv", ".tex"), "Tables I-III", table="II"),
+        *paper_reports("table_III", (".html", ".csv", ".tex"), "Tables I-III", table="III"),
         f"{RESULTS}/paper/tables.md",
-        *paper_reports("failures", (".csv",), "Tables I-III", table="failure reasons"),
+        *paper_reports("failures", (".html", ".csv"), "Tables I-III", table="failure reasons"),
         f"{RESULTS}/paper/summary.json",
-        *paper_reports("ablations", (".csv",), "Ablations", table="ablations"),
-        multiext(f"{RESULTS}/paper/ablations", ".md", ".tex"),
+        *paper_reports("ablations", (".html",), "Ablations", table="ablations"),
+        multiext(f"{RESULTS}/paper/ablations", ".csv", ".md", ".tex"),
         f"{RESULTS}/paper/strategies.csv",
-        *paper_reports("fig5a_placements", (".png", ".svg"), "Fig. 5", panel="a"),
-        *paper_reports("fig5b_strategies", (".png", ".svg"), "Fig. 5", panel="b"),
-        *paper_reports("fig5c_last_inch", (".png", ".svg"), "Fig. 5", panel="c"),
-        *paper_reports("fig5d_obstacles", (".png", ".svg"), "Fig. 5", panel="d"),
+        *paper_reports("fig5a_placements", (".png",), "Fig. 5", panel="a"),
+        f"{RESULTS}/paper/fig5a_placements.svg",
+        *paper_reports("fig5b_strategies", (".png",), "Fig. 5", panel="b"),
+        f"{RESULTS}/paper/fig5b_strategies.svg",
+        *paper_reports("fig5c_last_inch", (".png",), "Fig. 5", panel="c"),
+        f"{RESULTS}/paper/fig5c_last_inch.svg",
+        *paper_reports("fig5d_obstacles", (".png",), "Fig. 5", panel="d"),
+        f"{RESULTS}/paper/fig5d_obstacles.svg",
     log:
         f"{RESULTS}/logs/tables/trials.log",
     benchmark:
@@ -80,8 +84,8 @@ rule runtimes:
     input:
         products=final_products(),
     output:
-        *paper_reports("runtimes", (".csv",), "Running time", table="per rule"),
-        f"{RESULTS}/paper/runtimes.md",
+        *paper_reports("runtimes", (".html",), "Running time", table="per rule"),
+        multiext(f"{RESULTS}/paper/runtimes", ".csv", ".md"),
     log:
         f"{RESULTS}/logs/runtimes/runtimes.log",
     benchmark:

@@ -142,6 +142,19 @@ def latex(frame: pd.DataFrame, caption: str) -> str:
                       r"\end{tabular}}", r"\end{table}"]) + "\n"
 
 
+def html(frame: pd.DataFrame, title: str, note: str = "") -> str:
+    """A table as a standalone HTML page (what the HTML report shows inline)."""
+    import html as escape
+
+    style = ("body{font-family:sans-serif;font-size:13px;margin:12px}table{border-collapse:collapse}"
+             "th,td{border-bottom:1px solid #ccc;padding:3px 8px;text-align:left}th{background:#eee}"
+             "tr:hover td{background:#f6f6f6}p{max-width:60em;color:#444}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape.escape(title)}</title>"
+            f"<style>{style}</style></head><body><h3>{escape.escape(title)}</h3>"
+            + (f"<p>{escape.escape(note)}</p>" if note else "")
+            + frame.to_html(index=False, border=0, na_rep="") + "</body></html>\n")
+
+
 def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies: list[dict] = ()) -> list[dict]:
     """The tables of the paper study's records; ``studies``: the ablation rows, for summary.json."""
     from yodo.io import atomic_write_json, atomic_write_text
@@ -157,10 +170,13 @@ def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies
         frame = table_frame(df, summary, number, task)
         atomic_write_text(out / f"table_{number}.csv", frame.to_csv(index=False))
         atomic_write_text(out / f"table_{number}.tex", latex(frame, f"Table {number}: {title}"))
+        atomic_write_text(out / f"table_{number}.html", html(frame, f"Table {number}: {title}", md[1].strip()))
         md.append(f"## Table {number}: {title}\n\n" + markdown(frame))
     fails = failures_frame(df)
     md.append("## Failure reasons (open layout)\n\n" + (markdown(fails) if not fails.empty else "none\n"))
     atomic_write_text(out / "failures.csv", fails.to_csv(index=False))
+    atomic_write_text(out / "failures.html", html(fails, "Failure reasons (open layout)",
+                                                  "Per task and method, the count of each recorded reason."))
     atomic_write_text(out / "tables.md", "\n".join(md))
     atomic_write_json(out / "summary.json", {"source": str(paper_path), "rows": summary,
                                              "ablations": list(studies)})

@@ -1,6 +1,6 @@
 """The ``runtimes`` stage: the per-rule running time of a pipeline run, from the ``benchmark:``
 files Snakemake writes beside every job (``results/benchmarks/<rule>/<job>.tsv``), as
-``runtimes.{csv,md}`` in ``results/paper/`` (the report's runtime table). Wall seconds are the
+``runtimes.{csv,md,html}`` in ``results/paper/`` (the report's runtime table). Wall seconds are the
 job's own; the DAG's wall time is less than their sum where jobs ran side by side.
 """
 
@@ -15,7 +15,7 @@ from omegaconf import MISSING
 
 from yodo.errors import ArtifactError, require
 from yodo.io import atomic_write_text
-from yodo.report.paper_tables import markdown
+from yodo.report.paper_tables import html, markdown
 
 log = logging.getLogger("yodo.runtimes")
 
@@ -62,6 +62,8 @@ def run_stage(cfg: RuntimesConfig) -> None:
     table = per_rule(jobs(cfg.benchmarks_dir))
     out = Path(cfg.out_dir)
     atomic_write_text(out / "runtimes.csv", table.to_csv(index=False))
+    atomic_write_text(out / "runtimes.html", html(table, "Running time per rule", "Seconds of each job "
+                                                  "alone, from its benchmark: file; jobs ran side by side."))
     atomic_write_text(out / "runtimes.md", "# Running time per rule\n\nFrom the rules' benchmark: files "
                       "(seconds of each job alone; jobs ran side by side on the cores).\n\n" + markdown(table))
     log.info("%d jobs of %d rules, %.0f s of job wall time -> %s", int(table.jobs.iloc[-1]), len(table) - 1,

@@ -2,7 +2,7 @@
 is the trials' grid again with one change, compared with the study "paper" (the grid of
 Tables I-III, the defaults) on the same method, setting and instances.
 
-- ``ablations.{md,csv,tex}``: per ablation and setting, the success with its 95 % Wilson
+- ``ablations.{md,csv,tex,html}``: per ablation and setting, the success with its 95 % Wilson
   interval, the default's, and the difference in percentage points;
 - ``strategies.csv``: Fig. 5(b)'s data, success at each demo strategy per test gear (the
   figure itself is ``figures.strategies``).
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from yodo.report.paper_tables import NAMES, latex, markdown, wilson
+from yodo.report.paper_tables import NAMES, html, latex, markdown, wilson
 
 SETTING = ["method", "task", "tolerance_mm", "layout"]
 
@@ -95,7 +95,7 @@ def strategy_frame(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def write(df: pd.DataFrame, out_dir) -> list[dict]:
-    """ablations.{md,csv,tex} and strategies.csv; returns the ablation rows (for summary.json)."""
+    """ablations.{md,csv,tex,html} and strategies.csv; returns the ablation rows (for summary.json)."""
     from pathlib import Path
 
     from yodo.io import atomic_write_text
@@ -108,5 +108,8 @@ def write(df: pd.DataFrame, out_dir) -> list[dict]:
                       "trials, Tables I-III) with one change, on the same seeded placements.\n\n"
                       + (markdown(frame) if len(frame) else "no ablation was run\n"))
     atomic_write_text(out / "ablations.tex", latex(frame, "Ablations: success with one change each"))
+    atomic_write_text(out / "ablations.html", html(frame, "Ablations", "Each study is the default (the "
+                                                   "trials of Tables I-III) with one change, on the same "
+                                                   "seeded placements."))
     atomic_write_text(out / "strategies.csv", strategy_frame(df).to_csv(index=False))
     return rows
