@@ -151,22 +151,26 @@ def test_smoke_dag_runs_end_to_end(workdir):
     summary = json.loads((results / "paper" / "summary.json").read_text())["rows"]
     ran = {(r["table"], r["method"]) for r in summary if r["trials"]}
     assert ("III", "don") in ran and ("I", "don_bc") in ran and ("II", "kpam") not in ran
-    for fig in ("fig5a_placements", "fig5b_strategies", "fig5c_last_inch", "fig5d_obstacles"):
+    for fig in ("fig5a_placements", "fig5b_strategies", "fig5c_last_inch", "fig5d_obstacles", "fig5e_disturbance"):
         assert (results / "paper" / f"{fig}.png").stat().st_size > 0
     # The studies: one trains its own NUNOCS Net and parses the demo with it, one only overrides
     # the trials and reuses the paper's artifacts; both are compared with the default.
     own = results / "studies" / "nunocs_regression"
     assert (own / "nunocs" / "gear" / "model.pt").stat().st_size > 0
     assert (own / "demos" / "gear_insertion" / "human_naive" / "parsed.npz").exists()
-    assert not (results / "studies" / "depth_noise_x3").exists()
-    for name, change in (("nunocs_regression", "nunocs:nunocs.head=regression"),
-                         ("depth_noise_x3", "trials:camera.depth_noise_sigma_m=0.0006")):
+    assert not (results / "studies" / "disturbance").exists()
+    for name, kind, changes in (("nunocs_regression", "ablation", ["nunocs:nunocs.head=regression"]),
+                                ("disturbance", "disturbance", ["trials:disturbance.enabled=true",
+                                                                "trials:camera.depth_noise_sigma_m=0.0006"])):
         path = results / "trials" / name / "ours" / "gear_insertion" / "5.0_open.jsonl"
         (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
-        assert (record["study"], record["study_kind"], record["study_changes"]) == (name, "ablation", [change])
+        assert (record["study"], record["study_kind"], record["study_changes"]) == (name, kind, changes)
         assert record["failure_reason"] != "exception", record["failure_detail"]
-    ablations = json.loads((results / "paper" / "summary.json").read_text())["ablations"]
-    assert {r["study"] for r in ablations} == {"default", "nunocs_regression", "depth_noise_x3"}
+        assert (record["disturbance"] is not None) == (name == "disturbance")
+    compared = json.loads((results / "paper" / "summary.json").read_text())["studies"]
+    assert {(r["kind"], r["study"]) for r in compared} == {
+        ("ablation", "default"), ("ablation", "nunocs_regression"), ("disturbance", "default"),
+        ("disturbance", "disturbance")}
     runtimes = (results / "paper" / "runtimes.md").read_text()
     assert "| trials |" in runtimes and "| all jobs |" in runtimes
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)
@@ -189,5 +193,6 @@ def test_the_report_renders_in_chromium(workdir, tmp_path):
     found = check(report, tmp_path)
     shown = {c: {e: v for e, v in entries.items() if v.get("shown")} for c, entries in found.items()}
     assert len(shown["Tables I-III"]) == 4 and all(v["table_rows"] >= 3 for v in shown["Tables I-III"].values())
-    assert len(shown["Fig. 5"]) == 4 and all(v["image_px"][0] > 300 for v in shown["Fig. 5"].values())
+    figures = [v for v in shown["Fig. 5"].values() if v["kind"] == "figure"]
+    assert len(figures) == 5 and all(v["image_px"][0] > 300 for v in figures)
     assert len(shown["Ablations"]) == 1 and len(shown["Running time"]) == 1

@@ -67,5 +67,7 @@ studies:
      settings: *ablation_settings}
   - {name: keypose_10cm, kind: ablation, parse: [keypose_distance_m=0.1], methods: [ours],
      settings: *ablation_settings}
+  - {name: disturbance, kind: disturbance, trials: [disturbance.enabled=true], methods: [ours, ours_no_tracking],
+     settings: *ablation_settings}   # Fig. 5(e)
   - {name: depth_noise_x3, kind: ablation, trials: [camera.depth_noise_sigma_m=0.0006], methods: [ours],
      settings: *ablation_settings}

@@ -41,5 +41,5 @@ trials:
 studies:   # one study that retrains NUNOCS and parses again, one that overrides the trials
   - {name: nunocs_regression, kind: ablation, nunocs: [nunocs.head=regression], methods: [ours],
      settings: [{task: gear_insertion, tolerance_mm: 5.0}]}
-  - {name: depth_noise_x3, kind: ablation, trials: [camera.depth_noise_sigma_m=0.0006], methods: [ours],
-     settings: [{task: gear_insertion, tolerance_mm: 5.0}]}
+  - {name: disturbance, kind: disturbance, trials: [disturbance.enabled=true, camera.depth_noise_sigma_m=0.0006],
+     methods: [ours], settings: [{task: gear_insertion, tolerance_mm: 5.0}]}

@@ -81,7 +81,8 @@ def test_the_figures_come_from_the_records_even_without_a_wall_layout(tmp_path):
     df["last_inch_s"] = 5.0
     paths = write_figures(df, tmp_path)
     assert sorted(p.name for p in paths) == [f"{f}.{e}" for f in ("fig5a_placements", "fig5b_strategies",
-                                                                 "fig5c_last_inch", "fig5d_obstacles")
+                                                                 "fig5c_last_inch", "fig5d_obstacles",
+                                                                 "fig5e_disturbance")
                                              for e in ("png", "svg")]
     assert all(p.stat().st_size > 1000 for p in paths)
     assert not list(tmp_path.glob(".*"))  # no temporary file left behind

@@ -36,6 +36,7 @@ def test_an_ablation_is_compared_with_the_default_on_its_own_instances(tmp_path)
     table = (tmp_path / "ablations.md").read_text()
     assert "| gear insertion 0.5 mm | Ours | keypose_2cm |" in table and "-40.0" in table
     assert "\\toprule" in (tmp_path / "ablations.tex").read_text()
+    assert "no disturbance study was run" in (tmp_path / "disturbance.md").read_text()
 
 
 def test_fig5b_counts_each_demo_strategy_per_gear_and_overall(tmp_path):
@@ -49,11 +50,24 @@ def test_fig5b_counts_each_demo_strategy_per_gear_and_overall(tmp_path):
 def test_records_without_a_study_are_the_papers():
     df = _records().drop(columns=["study", "study_kind", "study_changes"])
     assert len(studies.paper_study(df)) == len(df)
-    assert studies.ablation_rows(df) == []
+    assert studies.comparison_rows(df) == []
+
+
+def test_a_disturbance_is_compared_per_method_and_drawn(tmp_path):
+    df = _records()
+    push = df[(df.study == "paper") & (df.tolerance_mm == 0.5)].assign(
+        study="disturbance", study_kind="disturbance", study_changes=[["trials:disturbance.enabled=true"]] * 10)
+    push["success"] = [True, False, False, False, False] * 2
+    df = pd.concat([df, push], ignore_index=True)
+    rows = [r for r in studies.write(df, tmp_path) if r["kind"] == "disturbance"]
+    by = {r["study"]: r for r in rows}
+    assert (by["default"]["successes"], by["disturbance"]["successes"], by["disturbance"]["diff_pct"]) == (8, 2, -60.0)
+    paths = write_figures(studies.paper_study(df), tmp_path, studies=df)
+    assert (tmp_path / "fig5e_disturbance.png") in paths
 
 
 def test_the_placements_and_strategies_figures_draw_from_the_records(tmp_path):
     df = _records()
     paths = write_figures(studies.paper_study(df), tmp_path, studies=df)
-    assert {p.name for p in paths} >= {"fig5a_placements.png", "fig5b_strategies.svg"}
+    assert {p.name for p in paths} >= {"fig5a_placements.png", "fig5b_strategies.svg", "fig5e_disturbance.png"}
     assert all(p.stat().st_size > 1000 for p in paths)

@@ -183,7 +183,8 @@ def final_products():
         f"{RESULTS}/tables/trials.md",
         f"{RESULTS}/paper/summary.json",
         *[f"{RESULTS}/paper/{fig}.png" for fig in ("fig5a_placements", "fig5b_strategies",
-                                                   "fig5c_last_inch", "fig5d_obstacles")],
+                                                   "fig5c_last_inch", "fig5d_obstacles",
+                                                   "fig5e_disturbance")],
     ]
 
 

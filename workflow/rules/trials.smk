@@ -54,6 +54,8 @@ rule tables:
         f"{RESULTS}/paper/summary.json",
         *paper_reports("ablations", (".html",), "Ablations", table="ablations"),
         multiext(f"{RESULTS}/paper/ablations", ".csv", ".md", ".tex"),
+        *paper_reports("disturbance", (".html",), "Fig. 5", panel="e (table)"),
+        multiext(f"{RESULTS}/paper/disturbance", ".csv", ".md", ".tex"),
         f"{RESULTS}/paper/strategies.csv",
         *paper_reports("fig5a_placements", (".png",), "Fig. 5", panel="a"),
         f"{RESULTS}/paper/fig5a_placements.svg",
@@ -63,6 +65,8 @@ rule tables:
         f"{RESULTS}/paper/fig5c_last_inch.svg",
         *paper_reports("fig5d_obstacles", (".png",), "Fig. 5", panel="d"),
         f"{RESULTS}/paper/fig5d_obstacles.svg",
+        *paper_reports("fig5e_disturbance", (".png",), "Fig. 5", panel="e"),
+        f"{RESULTS}/paper/fig5e_disturbance.svg",
     log:
         f"{RESULTS}/logs/tables/trials.log",
     benchmark:

@@ -6,6 +6,8 @@ tables in ``results/paper/``), each as PNG and SVG:
   with the demo's start;
 - ``fig5b_strategies``: Fig. 5(b), Ours at 0.5 mm after each demo strategy (the paper study's
   demo and the strategy studies'), per test gear and overall, with 95 % Wilson intervals;
+- ``fig5e_disturbance``: Fig. 5(e), Ours and Ours-no-tracking with a seeded push in the hand
+  during CatBC next to the same trials without it, with 95 % Wilson intervals;
 - ``fig5c_last_inch``: Fig. 5(c), the last-inch running time (simulated s from the keypose to the
   release, ``last_inch_s``) of every successful trial of each method with records, a box per task;
 - ``fig5d_obstacles``: Fig. 5(d), the success of Ours with the unseen wall next to the open
@@ -157,6 +159,37 @@ def strategies(df: pd.DataFrame, out: Path) -> list[Path]:
     return _save(fig, out, "fig5b_strategies")
 
 
+def disturbance(df: pd.DataFrame, out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from yodo.report.studies import comparison_rows
+
+    rows = comparison_rows(df, "disturbance")
+    groups = []
+    for r in rows:
+        key = (TASK_TITLES.get(r["task"], r["task"]) + ("" if r["tolerance_mm"] is None else f" {r['tolerance_mm']:g} mm")
+               + f"\n{NAMES.get(r['method'], r['method'])}")
+        if not groups or groups[-1][0] != key:
+            groups.append((key, {}))
+        groups[-1][1]["pushed" if r["study"] != "default" else "default"] = r
+    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * max(len(groups), 1), 3.4))
+    for j, which in enumerate(("default", "pushed")):
+        got = [(i, g[which]) for i, (_, g) in enumerate(groups) if which in g]
+        ax.bar([i + (j - 0.5) * 0.38 for i, _ in got], [r["success_pct"] for _, r in got], 0.36,
+               yerr=[[r["success_pct"] - r["ci_low_pct"] for _, r in got],
+                     [r["ci_high_pct"] - r["success_pct"] for _, r in got]],
+               capsize=3, label="no push" if which == "default" else "push during CatBC")
+    ax.set_xticks(range(len(groups)), [k for k, _ in groups], fontsize=8)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    if groups:
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no disturbance study was run", ha="center", va="center", transform=ax.transAxes)
+    ax.set_title("Fig. 5(e): a push in the hand during CatBC")
+    return _save(fig, out, "fig5e_disturbance")
+
+
 def write(df: pd.DataFrame, out_dir: str | Path, studies: pd.DataFrame | None = None) -> list[Path]:
     """The panels of the paper study's records ``df``; Fig. 5(b) of every study's (``studies``)."""
     import matplotlib
@@ -164,5 +197,6 @@ def write(df: pd.DataFrame, out_dir: str | Path, studies: pd.DataFrame | None = 
     matplotlib.use("Agg")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return (placements(df, out) + strategies(df if studies is None else studies, out)
-            + last_inch(df, out) + obstacles(df, out))
+    every = df if studies is None else studies
+    return (placements(df, out) + strategies(every, out) + last_inch(df, out) + obstacles(df, out)
+            + disturbance(every, out))

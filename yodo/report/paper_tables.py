@@ -156,7 +156,7 @@ def html(frame: pd.DataFrame, title: str, note: str = "") -> str:
 
 
 def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies: list[dict] = ()) -> list[dict]:
-    """The tables of the paper study's records; ``studies``: the ablation rows, for summary.json."""
+    """The tables of the paper study's records; ``studies``: the studies' compared rows, for summary.json."""
     from yodo.io import atomic_write_json, atomic_write_text
 
     paper = load_paper(paper_path)
@@ -179,5 +179,5 @@ def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies
                                                   "Per task and method, the count of each recorded reason."))
     atomic_write_text(out / "tables.md", "\n".join(md))
     atomic_write_json(out / "summary.json", {"source": str(paper_path), "rows": summary,
-                                             "ablations": list(studies)})
+                                             "studies": list(studies)})
     return summary

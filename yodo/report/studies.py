@@ -4,6 +4,8 @@ Tables I-III, the defaults) on the same method, setting and instances.
 
 - ``ablations.{md,csv,tex,html}``: per ablation and setting, the success with its 95 % Wilson
   interval, the default's, and the difference in percentage points;
+- ``disturbance.{md,csv,tex,html}``: the same for the disturbance study (Fig. 5e: Ours and
+  Ours-no-tracking with a push during CatBC; the figure is ``figures.disturbance``);
 - ``strategies.csv``: Fig. 5(b)'s data, success at each demo strategy per test gear (the
   figure itself is ``figures.strategies``).
 
@@ -40,12 +42,13 @@ def _rate(k: int, n: int) -> dict:
                 ci_high_pct=100.0 * hi)
 
 
-def ablation_rows(df: pd.DataFrame) -> list[dict]:
-    """Per ablation study and setting: its success and the default's on the same instances."""
+def comparison_rows(df: pd.DataFrame, kind: str = "ablation") -> list[dict]:
+    """Per study of ``kind`` (ablation, disturbance) and setting: its success and the default's
+    on the same method and instances."""
     df = with_study(df)
     base = df[df.study == "paper"]
     out = []
-    abl = df[df.study_kind == "ablation"]
+    abl = df[df.study_kind == kind]
     for (method, task, tol, lay), sub in abl.groupby(["method", "task", "tol_key", "layout"], sort=False):
         ref = base[(base.method == method) & (base.task == task) & (base.tol_key == tol) & (base.layout == lay)
                    & base.instance.isin(set(sub.instance))]
@@ -94,22 +97,28 @@ def strategy_frame(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(lines)
 
 
+TITLES = {"ablation": ("ablations", "Ablations: success with one change each"),
+          "disturbance": ("disturbance", "Fig. 5(e): success with a push in the hand during CatBC")}
+
+
 def write(df: pd.DataFrame, out_dir) -> list[dict]:
-    """ablations.{md,csv,tex,html} and strategies.csv; returns the ablation rows (for summary.json)."""
+    """ablations.* , disturbance.* and strategies.csv; returns the compared rows (summary.json)."""
     from pathlib import Path
 
     from yodo.io import atomic_write_text
 
     out = Path(out_dir)
-    rows = ablation_rows(df)
-    frame = ablation_frame(rows)
-    atomic_write_text(out / "ablations.csv", pd.DataFrame(rows).to_csv(index=False))
-    atomic_write_text(out / "ablations.md", "# Ablations\n\nEach study is the default (the paper study's "
-                      "trials, Tables I-III) with one change, on the same seeded placements.\n\n"
-                      + (markdown(frame) if len(frame) else "no ablation was run\n"))
-    atomic_write_text(out / "ablations.tex", latex(frame, "Ablations: success with one change each"))
-    atomic_write_text(out / "ablations.html", html(frame, "Ablations", "Each study is the default (the "
-                                                   "trials of Tables I-III) with one change, on the same "
-                                                   "seeded placements."))
+    every = []
+    for kind, (name, title) in TITLES.items():
+        rows = comparison_rows(df, kind)
+        every += [dict(r, kind=kind) for r in rows]
+        frame = ablation_frame(rows)
+        note = ("Each study is the default (the trials of Tables I-III) with one change, on the same "
+                "seeded placements.")
+        atomic_write_text(out / f"{name}.csv", pd.DataFrame(rows).to_csv(index=False))
+        atomic_write_text(out / f"{name}.md", f"# {title}\n\n{note}\n\n"
+                          + (markdown(frame) if len(frame) else f"no {kind} study was run\n"))
+        atomic_write_text(out / f"{name}.tex", latex(frame, title))
+        atomic_write_text(out / f"{name}.html", html(frame, title, note))
     atomic_write_text(out / "strategies.csv", strategy_frame(df).to_csv(index=False))
-    return rows
+    return every

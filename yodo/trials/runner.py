@@ -25,6 +25,7 @@ import numpy as np
 from omegaconf import MISSING
 
 from yodo.sim.camera import CameraConfig
+from yodo.trials.disturbance import DisturbanceConfig
 
 from yodo.errors import ArtifactError, ConfigError, YodoError, require
 from yodo.io import atomic_write_text
@@ -54,6 +55,8 @@ class TrialsConfig:
     out: str = MISSING
     record_video: bool = False  # a GIF per trial beside out: gray view, tracked box, sub-goal
     camera: CameraConfig = field(default_factory=CameraConfig)  # the cell camera's sensor model
+    # Fig. 5(e): a seeded push displaces the object in the hand during CatBC (trials.disturbance).
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     # The study these trials belong to (config studies: Fig. 5b, the ablations): "paper" is the
     # grid of Tables I-III; kind and changes (its overrides) are carried into every record.
     study: str = "paper"
@@ -67,10 +70,12 @@ STUDY_KINDS = ("paper", "strategy", "ablation", "disturbance")
 def validate(cfg: TrialsConfig) -> None:
     from yodo.sim.camera import validate as validate_camera
     from yodo.sim.oracle_stage import validate_setting
+    from yodo.trials.disturbance import validate as validate_disturbance
     from yodo.trials.methods import method
 
     m = method(cfg.method)
     validate_camera(cfg.camera, "camera")
+    validate_disturbance(cfg.disturbance)
     require(cfg.study_kind in STUDY_KINDS, "study_kind",
             f"must be one of {', '.join(STUDY_KINDS)}, got {cfg.study_kind!r}")
     validate_setting(cfg.task, cfg.tolerance_mm)
@@ -272,7 +277,7 @@ class Setting:
         start = placement(np.linalg.inv(env.receptacle_pose) @ truth.box[0])
         env.control_listeners.append(truth)
         cell = Cell(env.observe, env.command, 1.0 / env.task.cell.control_hz, env.background_depth())
-        policy = None
+        policy = push = None
         sampler = None
         ok, reason, detail = False, "", ""
         t0, sim0 = time.perf_counter(), env.elapsed_s
@@ -280,6 +285,12 @@ class Setting:
             stack.callback(env.control_listeners.remove, truth)
             try:
                 policy = self.factory(cell, self.models(), cfg.task, seed)
+                if cfg.disturbance.enabled:
+                    from yodo.trials.disturbance import Push
+
+                    push = Push(env, policy, cfg.disturbance, seed)
+                    env.control_listeners.append(push)
+                    stack.callback(env.control_listeners.remove, push)
                 if cfg.record_video:
                     sampler = stack.enter_context(CameraSampler(env, extra=lambda: _drawn(policy)))
                 with env.policy_step():
@@ -304,7 +315,8 @@ class Setting:
             demo_start_placement=placement(self.demo.start) if self.demo is not None else None,
             success=bool(ok),
             failure_reason=None if ok else reason, failure_detail=detail,
-            sim_s=env.elapsed_s - sim0, wall_s=time.perf_counter() - t0)
+            sim_s=env.elapsed_s - sim0, wall_s=time.perf_counter() - t0,
+            disturbance=None if push is None else push.record())
         if policy is not None:
             record.update(stopped_phase=policy.phase, subgoal=int(policy.subgoal),
                           subgoals=len(policy.look.targets) if policy.look is not None else None,
