@@ -10,13 +10,19 @@ STAMP  := $(VENV)/.installed
 CORES  ?= 2
 export PATH := $(BIN):$(PATH)
 
-.PHONY: reproduce test report install system-deps clean-results
+.PHONY: reproduce test report publish install system-deps clean-results
 
 reproduce: install
 	snakemake --cores $(CORES)
 
 test: install
 	pytest
+
+# After a finished `make reproduce`: the README's results block from results/paper/summary.json,
+# with this commit and the config; results/paper/ is tracked in git (.gitignore).
+publish: install
+	@snakemake --cores $(CORES) -n 2>&1 | grep -q "Nothing to be done" || { echo "the run is not finished: make reproduce first"; exit 1; }
+	$(BIN)/python -m yodo.report.publish results/paper --config conf/pipeline/default.yaml
 
 # The HTML report of the full run, then opened in headless Chromium (Debian's package, installed
 # here if missing): every table and figure is checked to render, with a screenshot of each.
