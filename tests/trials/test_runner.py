@@ -25,7 +25,7 @@ def test_placements_depend_on_the_setting_and_trial_alone():
     assert a not in others and len(others) == 5
 
 
-def test_a_gear_trial_runs_end_to_end_and_again_the_same(cfg):
+def test_a_gear_trial_runs_end_to_end_and_again_the_same_in_a_job_of_several(cfg, tmp_path):
     run_stage(cfg)
     (first,) = read_records(cfg.out)
     for key in ("success", "failure_reason", "seed", "instance", "tolerance_mm", "layout",
@@ -38,22 +38,8 @@ def test_a_gear_trial_runs_end_to_end_and_again_the_same(cfg):
     assert first["start_trans_err_mm"] < 20.0  # the smoke model: a rough start, still on the gear
     if first["success"]:
         assert first["failure_reason"] is None and first["last_inch_s"] > 0
-    # Deterministic: the same placement, motions and outcome on a second run.
-    setting = Setting(cfg)
-    try:
-        again = setting.trial(0)
-    finally:
-        setting.env.close()
-    for key in ("seed", "success", "failure_reason", "sim_s", "subgoal", "start_rot_err_deg"):
-        assert again[key] == first[key], key
-
-
-def test_instances_in_one_job_give_each_the_trials_it_gets_alone(cfg, tmp_path):
-    alone = Setting(cfg)
-    try:
-        ref = alone.trial(0)
-    finally:
-        alone.env.close()
+    # Deterministic: the same placement, motions and outcome again, also after another
+    # instance's trial in the same job (the pipeline's jobs run a setting's instances in turn).
     both = TrialsConfig(**{**cfg.__dict__, "instance": None, "instances": ["gear1", "gear3"],
                            "out": str(tmp_path / "both.jsonl"), "study": "depth_noise_x3",
                            "study_kind": "ablation", "study_changes": ["trials:camera.dropout_rate=0.01"]})
@@ -61,8 +47,8 @@ def test_instances_in_one_job_give_each_the_trials_it_gets_alone(cfg, tmp_path):
     run_stage(both)
     records = read_records(both.out)
     assert [r["instance"] for r in records] == ["gear1", "gear3"]
-    for key in ("seed", "success", "failure_reason", "sim_s", "subgoal"):
-        assert records[1][key] == ref[key], key
+    for key in ("seed", "success", "failure_reason", "sim_s", "subgoal", "start_rot_err_deg"):
+        assert records[1][key] == first[key], key
     assert records[1]["study"] == "depth_noise_x3" and records[1]["study_changes"] == both.study_changes
     with pytest.raises(ConfigError, match="not both"):
         validate(TrialsConfig(**{**both.__dict__, "instance": "gear3"}))
