@@ -102,24 +102,23 @@ class Browser:
         self.proc.wait()
 
 
-def _click(text: str) -> str:
-    """JS: click the innermost element whose own text is ``text``; true if one was found."""
+def _click(text: str, click: bool = True) -> str:
+    """JS: (click) the innermost element whose own text is ``text``; true if one was found."""
     return (f"(() => {{ const want = {json.dumps(text)}; const els = [...document.querySelectorAll('body *')]"
             ".filter(e => e.childElementCount === 0 && e.textContent.trim() === want);"
-            " if (!els.length) return false; els[0].click(); return true; })()")
+            f" if (!els.length) return false; {'els[0].click(); ' if click else ''}return true; }})()")
 
 
-ROWS = ("[...document.querySelectorAll('tbody tr')].filter(r => r.querySelector('a[iconname=eye]'))"
-        ".map(r => [...r.querySelectorAll('td')].map(td => td.innerText.trim()).filter(t => t).join(' '))")
+# The rows of the open category's list that the report can show (an eye button each).
+ENTRIES = "[...document.querySelectorAll('tbody tr')].filter(r => r.querySelector('a[iconname=eye]'))"
+ROWS = f"{ENTRIES}.map(r => [...r.querySelectorAll('td')].map(td => td.innerText.trim()).filter(t => t).join(' '))"
 SHOWN = ("(() => { const f = document.querySelector('iframe'); const imgs = [...document.querySelectorAll('img')]"
          ".filter(i => i.complete && i.naturalWidth > 100);"
          " return {iframe: f ? (f.src || '') : '', images: imgs.map(i => [i.naturalWidth, i.naturalHeight])}; })()")
 
 
 def _view(i: int) -> str:
-    return (f"(() => {{ const rows = [...document.querySelectorAll('tbody tr')].filter(r => "
-            f"r.querySelector('a[iconname=eye]')); rows[{i}].querySelector('a[iconname=eye]').click(); "
-            "return true; })()")
+    return f"(() => {{ {ENTRIES}[{i}].querySelector('a[iconname=eye]').click(); return true; }})()"
 
 
 def _shown(b: Browser, before: dict) -> dict:
@@ -150,7 +149,7 @@ def check(report: Path, out: Path, binary: str | None = None) -> dict:
     found = {}
     try:
         b.open(report.resolve().as_uri())
-        if not b.wait_for(_click(CATEGORIES[0]).replace("els[0].click(); ", "")):
+        if not b.wait_for(_click(CATEGORIES[0], click=False)):
             raise YodoError(f"the report {report} shows no {CATEGORIES[0]!r} in its menu")
         b.screenshot(out / "home.png")
         for category in CATEGORIES:

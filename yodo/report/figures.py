@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from yodo.report.paper_tables import METHODS, NAMES, TABLES, wilson
+from yodo.report.paper_tables import METHODS, NAMES, TABLES
 
 TASK_TITLES = {task: title for _, task, title in TABLES}
 
@@ -42,6 +42,19 @@ def _save(fig, out: Path, name: str) -> list[Path]:
         paths.append(path)
     plt.close(fig)
     return paths
+
+
+def _setting(task: str, tol) -> str:
+    """A setting's label: the task and, where it has one, the tolerance."""
+    none = tol is None or pd.isna(tol) or tol < 0
+    return TASK_TITLES.get(task, task) + ("" if none else f" {tol:g} mm")
+
+
+def _bars(ax, xs, rows, width: float, label: str, capsize: int = 3) -> None:
+    """Bars of success (%) with their 95 % Wilson intervals (rows of ``studies.rate_row``)."""
+    ax.bar(xs, [r["success_pct"] for r in rows], width, label=label, capsize=capsize,
+           yerr=[[r["success_pct"] - r["ci_low_pct"] for r in rows],
+                 [r["ci_high_pct"] - r["success_pct"] for r in rows]])
 
 
 def last_inch(df: pd.DataFrame, out: Path) -> list[Path]:
@@ -68,23 +81,18 @@ def last_inch(df: pd.DataFrame, out: Path) -> list[Path]:
 def obstacles(df: pd.DataFrame, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
+    from yodo.report.studies import rate_row
+
     ours = df[df.method == "ours"]
     settings = []
     for (task, tol), s in ours.groupby([ours.task, ours.tolerance_mm.fillna(-1.0)], sort=False):
         if {"open", "wall"} <= set(s.layout):
-            label = TASK_TITLES.get(task, task) + ("" if tol < 0 else f" {tol:g} mm")
-            settings.append((label, {lay: (int(g.success.sum()), len(g)) for lay, g in s.groupby("layout")}))
+            settings.append((_setting(task, tol),
+                             {lay: rate_row(int(g.success.sum()), len(g)) for lay, g in s.groupby("layout")}))
     fig, ax = plt.subplots(figsize=(1.8 + 1.6 * max(len(settings), 1), 3.4))
     for j, lay in enumerate(("open", "wall")):
-        xs, ys, err = [], [], [[], []]
-        for i, (_, by) in enumerate(settings):
-            k, n = by[lay]
-            lo, hi = wilson(k, n)
-            xs.append(i + (j - 0.5) * 0.38)
-            ys.append(100 * k / n)
-            err[0].append(100 * (k / n - lo))
-            err[1].append(100 * (hi - k / n))
-        ax.bar(xs, ys, 0.36, yerr=err, capsize=3, label=lay)
+        _bars(ax, [i + (j - 0.5) * 0.38 for i in range(len(settings))], [by[lay] for _, by in settings],
+              0.36, lay)
     ax.set_xticks(range(len(settings)), [s for s, _ in settings], rotation=20, ha="right")
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
@@ -144,10 +152,8 @@ def strategies(df: pd.DataFrame, out: Path) -> list[Path]:
     for j, strategy in enumerate(order):
         by = data[data.strategy == strategy].set_index("instance")
         xs = [i + (j - (len(order) - 1) / 2) * width for i, g in enumerate(gears) if g in by.index]
-        rows = [by.loc[g] for g in gears if g in by.index]
-        ax.bar(xs, [r.success_pct for r in rows], width * 0.95, label=strategy.replace("_", " "),
-               yerr=[[r.success_pct - r.ci_low_pct for r in rows], [r.ci_high_pct - r.success_pct for r in rows]],
-               capsize=2)
+        _bars(ax, xs, [by.loc[g] for g in gears if g in by.index], width * 0.95, strategy.replace("_", " "),
+              capsize=2)
     ax.set_xticks(range(len(gears)), gears, rotation=30, ha="right")
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
@@ -167,18 +173,15 @@ def disturbance(df: pd.DataFrame, out: Path) -> list[Path]:
     rows = comparison_rows(df, "disturbance")
     groups = []
     for r in rows:
-        key = (TASK_TITLES.get(r["task"], r["task"]) + ("" if r["tolerance_mm"] is None else f" {r['tolerance_mm']:g} mm")
-               + f"\n{NAMES.get(r['method'], r['method'])}")
+        key = _setting(r["task"], r["tolerance_mm"]) + f"\n{NAMES.get(r['method'], r['method'])}"
         if not groups or groups[-1][0] != key:
             groups.append((key, {}))
         groups[-1][1]["pushed" if r["study"] != "default" else "default"] = r
     fig, ax = plt.subplots(figsize=(1.8 + 1.6 * max(len(groups), 1), 3.4))
     for j, which in enumerate(("default", "pushed")):
         got = [(i, g[which]) for i, (_, g) in enumerate(groups) if which in g]
-        ax.bar([i + (j - 0.5) * 0.38 for i, _ in got], [r["success_pct"] for _, r in got], 0.36,
-               yerr=[[r["success_pct"] - r["ci_low_pct"] for _, r in got],
-                     [r["ci_high_pct"] - r["success_pct"] for _, r in got]],
-               capsize=3, label="no push" if which == "default" else "push during CatBC")
+        _bars(ax, [i + (j - 0.5) * 0.38 for i, _ in got], [r for _, r in got], 0.36,
+              "no push" if which == "default" else "push during CatBC")
     ax.set_xticks(range(len(groups)), [k for k, _ in groups], fontsize=8)
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)

@@ -36,7 +36,8 @@ def paper_study(df: pd.DataFrame) -> pd.DataFrame:
     return df[with_study(df).study.to_numpy() == "paper"]
 
 
-def _rate(k: int, n: int) -> dict:
+def rate_row(k: int, n: int) -> dict:
+    """k successes of n trials: the rate and its 95 % Wilson interval, in %."""
     lo, hi = wilson(k, n)
     return dict(successes=k, trials=n, success_pct=100.0 * k / n, ci_low_pct=100.0 * lo,
                 ci_high_pct=100.0 * hi)
@@ -53,12 +54,12 @@ def comparison_rows(df: pd.DataFrame, kind: str = "ablation") -> list[dict]:
         ref = base[(base.method == method) & (base.task == task) & (base.tol_key == tol) & (base.layout == lay)
                    & base.instance.isin(set(sub.instance))]
         common = dict(task=task, tolerance_mm=None if tol < 0 else float(tol), layout=lay, method=method)
-        default = _rate(int(ref.success.sum()), len(ref)) if len(ref) else None
+        default = rate_row(int(ref.success.sum()), len(ref)) if len(ref) else None
         if default is not None:
             out.append(dict(common, study="default", change="-", **default, default_pct=default["success_pct"],
                             diff_pct=0.0))
         for name, s in sub.groupby("study", sort=False):
-            r = _rate(int(s.success.sum()), len(s))
+            r = rate_row(int(s.success.sum()), len(s))
             out.append(dict(common, study=name, change="; ".join(s.study_changes.iloc[0]) or "-", **r,
                             default_pct=None if default is None else default["success_pct"],
                             diff_pct=None if default is None else r["success_pct"] - default["success_pct"]))
@@ -93,7 +94,7 @@ def strategy_frame(df: pd.DataFrame) -> pd.DataFrame:
     lines = []
     for strategy, s in sel.groupby("demo_strategy", sort=False):
         for inst, g in [*s.groupby("instance"), ("all", s)]:
-            lines.append(dict(strategy=strategy, instance=inst, **_rate(int(g.success.sum()), len(g))))
+            lines.append(dict(strategy=strategy, instance=inst, **rate_row(int(g.success.sum()), len(g))))
     return pd.DataFrame(lines)
 
 

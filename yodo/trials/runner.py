@@ -25,7 +25,8 @@ import numpy as np
 from omegaconf import MISSING
 
 from yodo.sim.camera import CameraConfig
-from yodo.trials.disturbance import DisturbanceConfig
+from yodo.trials.disturbance import DisturbanceConfig, Push
+from yodo.trials.disturbance import validate as validate_disturbance
 
 from yodo.errors import ArtifactError, ConfigError, YodoError, require
 from yodo.io import atomic_write_text
@@ -70,7 +71,6 @@ STUDY_KINDS = ("paper", "strategy", "ablation", "disturbance")
 def validate(cfg: TrialsConfig) -> None:
     from yodo.sim.camera import validate as validate_camera
     from yodo.sim.oracle_stage import validate_setting
-    from yodo.trials.disturbance import validate as validate_disturbance
     from yodo.trials.methods import method
 
     m = method(cfg.method)
@@ -286,8 +286,6 @@ class Setting:
             try:
                 policy = self.factory(cell, self.models(), cfg.task, seed)
                 if cfg.disturbance.enabled:
-                    from yodo.trials.disturbance import Push
-
                     push = Push(env, policy, cfg.disturbance, seed)
                     env.control_listeners.append(push)
                     stack.callback(env.control_listeners.remove, push)
