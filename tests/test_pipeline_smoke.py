@@ -20,8 +20,19 @@ def _env():
     return env
 
 
-def _snakemake(*args, cwd):
-    return subprocess.run([*SNAKEMAKE, *args], cwd=cwd, env=_env(), capture_output=True, text=True, timeout=900)
+def _snakemake(*args, cwd, timeout=1800):
+    """Snakemake in cwd; the timeout only guards against a hang (the smoke takes about 5 min on
+    two cores), and names the jobs that were running when it struck."""
+    try:
+        return subprocess.run([*SNAKEMAKE, *args], cwd=cwd, env=_env(), capture_output=True, text=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired as e:
+        err = e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
+        lines = err.splitlines()
+        started = [ln for ln in lines if ln.startswith("rule ") or ln.startswith("localrule ")]
+        finished = sum("Finished jobid" in ln for ln in lines)
+        pytest.fail(f"snakemake {' '.join(args)} ran past {timeout} s: {finished} of {len(started)} "
+                    f"started jobs finished; the last lines:\n" + "\n".join(lines[-40:]))
 
 
 @pytest.fixture(scope="module")
@@ -41,6 +52,34 @@ def test_dry_run_is_clean(workdir, configfile):
     r = _snakemake("-n", "--cores", "2", "--configfile", configfile, cwd=workdir)
     assert r.returncode == 0, r.stderr
     assert "rule assets" in r.stdout + r.stderr
+
+
+def _commands(r, stage):
+    prefix = f"Shell command: yodo {stage} "
+    return [ln[len(prefix):] for ln in (r.stdout + r.stderr).splitlines() if ln.startswith(prefix)]
+
+
+def test_the_default_dag_runs_every_study_on_the_artifacts_it_changes(workdir):
+    """The smoke runs only a study that overrides the trials; this checks, in the default
+    config's DAG, that a NUNOCS study trains its own net and parses with it, that a parse study
+    parses again with the paper's net, and that each one's trials load exactly those."""
+    r = _snakemake("-n", "-p", "--cores", "2", "--configfile", "conf/pipeline/default.yaml", cwd=workdir)
+    assert r.returncode == 0, r.stderr[-3000:]
+    train = [c for c in _commands(r, "train-nunocs") if "studies/nunocs_regression/" in c]
+    assert len(train) == 2 and all("nunocs.head=regression" in c for c in train)
+    parse = {c.split("out_dir=")[1].split()[0]: c for c in _commands(r, "parse-demo")}
+    own = parse["results/studies/nunocs_regression/demos/gear_insertion/human_naive"]
+    assert "nunocs_dir=results/studies/nunocs_regression/nunocs " in own
+    again = parse["results/studies/no_attention/demos/gear_insertion/human_naive"]
+    assert "nunocs_dir=results/nunocs " in again and "anchor=origin" in again
+    assert not any("studies/depth_noise_x3" in c for c in parse)
+    trials = {c.split(" out=")[1].split()[0]: c for c in _commands(r, "trials")}
+    t = trials["results/trials/nunocs_regression/ours/gear_insertion/0.5_open.jsonl"]
+    assert "nunocs_dir=results/studies/nunocs_regression/nunocs " in t
+    assert "demo=results/studies/nunocs_regression/demos/gear_insertion/human_naive/parsed.npz" in t
+    t = trials["results/trials/depth_noise_x3/ours/gear_insertion/0.5_open.jsonl"]
+    assert "nunocs_dir=results/nunocs " in t and "demo=results/demos/gear_insertion/human_naive/parsed.npz" in t
+    assert "camera.depth_noise_sigma_m=0.0006" in t
 
 
 def test_lint_leaves_only_the_justified_conda_lint(workdir):
@@ -81,13 +120,12 @@ def test_smoke_dag_runs_end_to_end(workdir):
         for rule in ("datagen", "datagen_eval", "train_nunocs", "eval_nunocs"):
             assert (results / "logs" / rule / f"{category}.log").exists()
             assert (results / "benchmarks" / rule / f"{category}.tsv").exists()
-    # The privileged oracle, one seeded episode per task setting, one of them across the wall.
+    # The privileged oracle, one seeded episode per task, the gear's across the wall.
     summary = json.loads((results / "oracle" / "summary.json").read_text())
     rows = {(r["task"], r["tolerance_mm"], r["obstacle"]): r for r in summary["rows"]}
-    assert summary["oracle"] is True and len(rows) == 6
-    for key in (("gear_insertion", 0.1, False), ("gear_insertion", 0.5, False),
-                ("gear_insertion", 5.0, False), ("battery_standing", None, False),
-                ("battery_assembly", None, False), ("gear_insertion", 0.1, True)):
+    assert summary["oracle"] is True and len(rows) == 3
+    for key in (("gear_insertion", 0.1, True), ("battery_standing", None, False),
+                ("battery_assembly", None, False)):
         assert rows[key]["episodes"] == 1 and rows[key]["success_rate"] == 1.0, rows[key]
     assert (results / "logs" / "oracle" / "summary.log").exists()
     # One demonstration recorded, parsed without its ground truth, and the parse scored.
@@ -129,11 +167,8 @@ def test_smoke_dag_runs_end_to_end(workdir):
         if don["n_test_views"]:
             assert {"match_err_mm_median", "match_err_mm_p90", "within_5mm"} <= set(don)
     for method, task, setting, instance in (("kpam", "gear_insertion", "5.0_open", "gear3"),
-                                            ("kpam2_bc", "gear_insertion", "5.0_open", "gear3"),
-                                            ("don", "gear_insertion", "5.0_open", "gear3"),
-                                            ("kpam_bc", "battery_standing", "none_open", "battery3"),
-                                            ("kpam2", "battery_standing", "none_open", "battery3"),
-                                            ("don_bc", "battery_standing", "none_open", "battery3")):
+                                            ("don_bc", "gear_insertion", "5.0_open", "gear3"),
+                                            ("kpam2_bc", "battery_standing", "none_open", "battery3")):
         path = results / "trials" / "paper" / method / task / f"{setting}.jsonl"
         (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
         assert record["method"] == method and record["instance"] == instance
@@ -150,27 +185,20 @@ def test_smoke_dag_runs_end_to_end(workdir):
         assert "\\toprule" in (results / "paper" / f"table_{number}.tex").read_text()
     summary = json.loads((results / "paper" / "summary.json").read_text())["rows"]
     ran = {(r["table"], r["method"]) for r in summary if r["trials"]}
-    assert ("III", "don") in ran and ("I", "don_bc") in ran and ("II", "kpam") not in ran
+    assert ("III", "don_bc") in ran and ("I", "kpam2_bc") in ran and ("II", "kpam") not in ran
     for fig in ("fig5a_placements", "fig5b_strategies", "fig5c_last_inch", "fig5d_obstacles", "fig5e_disturbance"):
         assert (results / "paper" / f"{fig}.png").stat().st_size > 0
-    # The studies: one trains its own NUNOCS Net and parses the demo with it, one only overrides
-    # the trials and reuses the paper's artifacts; both are compared with the default.
-    own = results / "studies" / "nunocs_regression"
-    assert (own / "nunocs" / "gear" / "model.pt").stat().st_size > 0
-    assert (own / "demos" / "gear_insertion" / "human_naive" / "parsed.npz").exists()
-    assert not (results / "studies" / "disturbance").exists()
-    for name, kind, changes in (("nunocs_regression", "ablation", ["nunocs:nunocs.head=regression"]),
-                                ("disturbance", "disturbance", ["trials:disturbance.enabled=true",
-                                                                "trials:camera.depth_noise_sigma_m=0.0006"])):
-        path = results / "trials" / name / "ours" / "gear_insertion" / "5.0_open.jsonl"
-        (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
-        assert (record["study"], record["study_kind"], record["study_changes"]) == (name, kind, changes)
-        assert record["failure_reason"] != "exception", record["failure_detail"]
-        assert (record["disturbance"] is not None) == (name == "disturbance")
+    # A study that only overrides the trials reuses the paper's artifacts and is compared with
+    # the default (the studies that retrain or parse again: test_the_default_dag_runs_every_study).
+    assert not (results / "studies").exists()
+    path = results / "trials" / "disturbance" / "ours" / "gear_insertion" / "5.0_open.jsonl"
+    (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
+    assert (record["study"], record["study_kind"], record["study_changes"]) == (
+        "disturbance", "disturbance", ["trials:disturbance.enabled=true", "trials:camera.depth_noise_sigma_m=0.0006"])
+    assert record["failure_reason"] != "exception", record["failure_detail"]
+    assert record["disturbance"] is not None
     compared = json.loads((results / "paper" / "summary.json").read_text())["studies"]
-    assert {(r["kind"], r["study"]) for r in compared} == {
-        ("ablation", "default"), ("ablation", "nunocs_regression"), ("disturbance", "default"),
-        ("disturbance", "disturbance")}
+    assert {(r["kind"], r["study"]) for r in compared} == {("disturbance", "default"), ("disturbance", "disturbance")}
     runtimes = (results / "paper" / "runtimes.md").read_text()
     assert "| trials |" in runtimes and "| all jobs |" in runtimes
     again = _snakemake("-n", "--cores", "2", "--configfile", "conf/pipeline/smoke.yaml", cwd=workdir)

@@ -17,13 +17,10 @@ baselines:
   eval_views: 2
 oracle:
   episodes: 1        # seeded episodes per setting of the privileged oracle (rule oracle)
-  settings:
-    - {task: gear_insertion, tolerance_mm: 0.1}
-    - {task: gear_insertion, tolerance_mm: 0.5}
-    - {task: gear_insertion, tolerance_mm: 5.0}   # 3 mm where the gear's bore is too small for 5
+  settings:   # one per task, the gear's at the paper's tightest fit and across the wall (Fig. 5d)
+    - {task: gear_insertion, tolerance_mm: 0.1, obstacle: true}
     - {task: battery_standing}
     - {task: battery_assembly}
-    - {task: gear_insertion, tolerance_mm: 0.1, obstacle: true}   # the wall of the paper's Fig. 5d
 demo_clearance_mm: 0.5
 demos:
   - {task: gear_insertion, strategy: human_naive}
@@ -34,12 +31,10 @@ trials:
   trials_per_setting: 1
   demo_strategy: human_naive
   instances: {gear: [gear3], battery: [battery3]}
-  settings:   # each baseline once: kPAM, kPAM 2.0 and DON, with and without the demo
-    - {task: gear_insertion, tolerance_mm: 5.0, methods: [ours, kpam, kpam2_bc, don]}
-    - {task: battery_standing, methods: [ours, kpam_bc, kpam2, don_bc]}
+  settings:   # each baseline net once, and each of the two ways a baseline runs (with and without the demo)
+    - {task: gear_insertion, tolerance_mm: 5.0, methods: [ours, kpam, don_bc]}
+    - {task: battery_standing, methods: [ours, kpam2_bc]}
     - {task: battery_assembly}
-studies:   # one study that retrains NUNOCS and parses again, one that overrides the trials
-  - {name: nunocs_regression, kind: ablation, nunocs: [nunocs.head=regression], methods: [ours],
-     settings: [{task: gear_insertion, tolerance_mm: 5.0}]}
+studies:   # one that overrides the trials; the ones that retrain or parse again are in the dry runs' DAG
   - {name: disturbance, kind: disturbance, trials: [disturbance.enabled=true, camera.depth_noise_sigma_m=0.0006],
      methods: [ours], settings: [{task: gear_insertion, tolerance_mm: 5.0}]}

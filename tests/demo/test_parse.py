@@ -17,6 +17,15 @@ def _copy(src, dst, *, truth=False):
     return dst
 
 
+def _first_frames(demo_dir, n):
+    """The recorded video cut to its first n frames: an error test needs no more, and writing
+    the whole video again costs seconds."""
+    video = DemoVideo.load(demo_dir / "video.npz")
+    for name in ("gray", "depth", "t"):
+        setattr(video, name, getattr(video, name)[:n])
+    return video
+
+
 def _cfg(demo, nunocs, assets):
     return ParseDemoConfig(demo_dir=str(demo), nunocs_dir=str(nunocs), assets_dir=str(assets))
 
@@ -64,7 +73,7 @@ def test_the_parsed_trajectory_holds_what_catbc_needs(parsed_demo):
 
 def test_a_first_frame_without_the_object_is_an_error(gear_demo_dir, gear_nunocs_dir, assets_dir,
                                                        tmp_path):
-    video = DemoVideo.load(gear_demo_dir / "video.npz")
+    video = _first_frames(gear_demo_dir, 3)
     video.depth[0] = video.background  # nothing but the cell
     demo = tmp_path / "demo"
     video.save(demo / "video.npz")
@@ -75,7 +84,7 @@ def test_a_first_frame_without_the_object_is_an_error(gear_demo_dir, gear_nunocs
 
 def test_a_lost_track_is_an_error_naming_the_frame_and_writes_nothing(
         gear_demo_dir, gear_nunocs_dir, assets_dir, tmp_path):
-    video = DemoVideo.load(gear_demo_dir / "video.npz")
+    video = _first_frames(gear_demo_dir, 50)
     video.depth[40:] = video.background  # the object vanishes from frame 40 on
     video.gray[40:] = video.gray[0]
     demo = tmp_path / "demo"
@@ -87,7 +96,7 @@ def test_a_lost_track_is_an_error_naming_the_frame_and_writes_nothing(
 
 def test_a_test_instance_as_demo_object_is_refused(gear_demo_dir, gear_nunocs_dir, assets_dir,
                                                     tmp_path):
-    video = DemoVideo.load(gear_demo_dir / "video.npz")
+    video = _first_frames(gear_demo_dir, 3)
     video.meta["object"] = "gear1"
     video.save(tmp_path / "video.npz")
     with pytest.raises(YodoError, match="test instance"):
