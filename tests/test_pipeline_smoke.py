@@ -146,7 +146,7 @@ def test_smoke_dag_runs_end_to_end(workdir):
         (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]  # one instance, one trial
         assert record["task"] == task and record["instance"] == instance
         assert isinstance(record["success"], bool) and "phases" in record, record
-        assert record["failure_reason"] != "exception", record["failure_detail"]
+        assert record["failure_reason"] != "error", record["failure_detail"]
     # The keypoint baselines: scans of the training instances, a net per category and variant
     # with its own accuracy on test instances in cell scenes, and one trial of each method.
     for category in ("gear", "battery"):
@@ -173,7 +173,7 @@ def test_smoke_dag_runs_end_to_end(workdir):
         (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
         assert record["method"] == method and record["instance"] == instance
         assert isinstance(record["success"], bool)
-        assert record["failure_reason"] != "exception", record["failure_detail"]
+        assert record["failure_reason"] != "error", record["failure_detail"]
     table = (results / "tables" / "trials.md").read_text()
     for title in ("Gear insertion", "Battery standing", "Battery assembly"):
         assert f"## {title}" in table
@@ -195,7 +195,7 @@ def test_smoke_dag_runs_end_to_end(workdir):
     (record,) = [json.loads(ln) for ln in path.read_text().splitlines()]
     assert (record["study"], record["study_kind"], record["study_changes"]) == (
         "disturbance", "disturbance", ["trials:disturbance.enabled=true", "trials:camera.depth_noise_sigma_m=0.0006"])
-    assert record["failure_reason"] != "exception", record["failure_detail"]
+    assert record["failure_reason"] != "error", record["failure_detail"]
     assert record["disturbance"] is not None
     compared = json.loads((results / "paper" / "summary.json").read_text())["studies"]
     assert {(r["kind"], r["study"]) for r in compared} == {("disturbance", "default"), ("disturbance", "disturbance")}

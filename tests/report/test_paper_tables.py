@@ -61,6 +61,20 @@ def test_hand_made_records_give_the_expected_cells_totals_and_intervals(tmp_path
     assert len(json.loads((tmp_path / "summary.json").read_text())["rows"]) == len(summary)
 
 
+def test_trials_that_raised_count_as_failures_and_are_listed_with_their_message(tmp_path):
+    df = _records()
+    df.loc[df.index[4], ["failure_reason"]] = "error"  # ours, battery1, trial 4
+    df["failure_detail"] = df.failure_reason.map(lambda r: "InjectedFault: at step 7" if r == "error" else "")
+    summary = pt.write(df, PAPER, tmp_path)
+    ours = {(r["table"], r["method"], r["tolerance_mm"]): r for r in summary}[("I", "ours", None)]
+    assert (ours["successes"], ours["trials"]) == (9, 10)
+    fails = pd.read_csv(tmp_path / "failures.csv").set_index(["task", "method"])
+    assert fails.loc[("battery_standing", "Ours"), "error"] == 1
+    md = (tmp_path / "tables.md").read_text().split('## Trials that raised (failure reason "error")')[1]
+    assert "| battery_standing | Ours | - | open | battery1 | 4 | InjectedFault: at step 7 |" in md
+    assert "InjectedFault: at step 7" in (tmp_path / "failures.html").read_text()
+
+
 def test_a_method_without_records_reads_not_run_never_zero(tmp_path):
     pt.write(_records(), PAPER, tmp_path)
     t1 = pd.read_csv(tmp_path / "table_I.csv").set_index("instance")

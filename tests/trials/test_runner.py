@@ -81,7 +81,7 @@ def test_reading_the_truth_inside_a_trial_is_a_recorded_failure(cfg, monkeypatch
         record = setting.trial(0)
     finally:
         setting.env.close()
-    assert not record["success"] and record["failure_reason"] == "exception"
+    assert not record["success"] and record["failure_reason"] == "error"
     assert "object_pose" in record["failure_detail"]
 
 
@@ -96,8 +96,35 @@ def test_a_trial_that_raises_does_not_take_the_job_down(cfg, monkeypatch):
     run_stage(cfg)
     records = read_records(cfg.out)
     assert len(records) == 2
-    assert all(r["failure_reason"] == "exception" and "driver crashed" in r["failure_detail"]
+    assert all(r["failure_reason"] == "error" and "driver crashed" in r["failure_detail"]
                for r in records)
+
+
+def test_injected_faults_are_recorded_trials_and_the_job_finishes(cfg, monkeypatch):
+    """trials.fault.one_in=2: the seeded draw picks its trials, each raises from inside the
+    simulation step at its step, and each is a record with reason "error"; the rest run."""
+    import yodo.trials.methods as methods
+    from yodo.trials.faults import Fault, FaultConfig
+
+    def stand(policy):  # 40 control steps holding the arm where it is
+        q = policy.cell.observe().arm_qpos
+        for _ in range(40):
+            policy.cell.command(q, 0.02)
+
+    monkeypatch.setitem(methods.METHODS, "ours", methods.Method(_policy(stand), "nunocs", True))
+    cfg.trials, cfg.fault = 6, FaultConfig(one_in=2, steps=(5, 30))
+    validate(cfg)
+    run_stage(cfg)
+    records = read_records(cfg.out)
+    drawn = [Fault(cfg.fault, r["seed"]).drawn for r in records]
+    assert len(records) == 6 and 0 < sum(drawn) < 6
+    for r, d in zip(records, drawn):
+        assert r["fault"]["drawn"] == d and r["fault"]["fired"] == d
+        assert (r["failure_reason"] == "error") == d, r
+        if d:
+            assert f"injected fault at control step {r['fault']['step']}" in r["failure_detail"]
+    with pytest.raises(ConfigError, match="fault.one_in"):
+        validate(TrialsConfig(**{**cfg.__dict__, "fault": FaultConfig(one_in=-1)}))
 
 
 def test_a_keypoint_without_depth_is_recorded_as_its_own_failure_reason(cfg, monkeypatch):

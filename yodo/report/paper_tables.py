@@ -120,6 +120,17 @@ def failures_frame(df: pd.DataFrame) -> pd.DataFrame:
     return counts.rename_axis(index=["task", "method"], columns=None).reset_index()
 
 
+def errors_frame(df: pd.DataFrame) -> pd.DataFrame:
+    """Every trial that raised (reason "error": PhysX, a NaN, a bug, an injected fault), with its message."""
+    if "failure_reason" not in df:
+        return pd.DataFrame()
+    err = df[df.failure_reason == "error"].copy()
+    err["method"] = err.method.map(lambda m: NAMES.get(m, m))
+    err["tolerance_mm"] = err.tolerance_mm.map(lambda t: "-" if pd.isna(t) else f"{t:g}")
+    cols = ["task", "method", "tolerance_mm", "layout", "instance", "trial", "seed", "failure_detail"]
+    return err[[c for c in cols if c in err]].reset_index(drop=True)
+
+
 def markdown(frame: pd.DataFrame) -> str:
     cols = list(frame.columns)
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
@@ -142,8 +153,9 @@ def latex(frame: pd.DataFrame, caption: str) -> str:
                       r"\end{tabular}}", r"\end{table}"]) + "\n"
 
 
-def html(frame: pd.DataFrame, title: str, note: str = "") -> str:
-    """A table as a standalone HTML page (what the HTML report shows inline)."""
+def html(frame: pd.DataFrame, title: str, note: str = "", more: tuple = ()) -> str:
+    """A table as a standalone HTML page (what the HTML report shows inline); ``more``: further
+    (title, frame) sections of the page."""
     import html as escape
 
     style = ("body{font-family:sans-serif;font-size:13px;margin:12px}table{border-collapse:collapse}"
@@ -152,7 +164,10 @@ def html(frame: pd.DataFrame, title: str, note: str = "") -> str:
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{escape.escape(title)}</title>"
             f"<style>{style}</style></head><body><h3>{escape.escape(title)}</h3>"
             + (f"<p>{escape.escape(note)}</p>" if note else "")
-            + frame.to_html(index=False, border=0, na_rep="") + "</body></html>\n")
+            + frame.to_html(index=False, border=0, na_rep="")
+            + "".join(f"<h3>{escape.escape(t)}</h3>" + f.to_html(index=False, border=0, na_rep="")
+                      for t, f in more if not f.empty)
+            + "</body></html>\n")
 
 
 def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies: list[dict] = ()) -> list[dict]:
@@ -174,9 +189,14 @@ def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies
         md.append(f"## Table {number}: {title}\n\n" + markdown(frame))
     fails = failures_frame(df)
     md.append("## Failure reasons (open layout)\n\n" + (markdown(fails) if not fails.empty else "none\n"))
+    errors = errors_frame(df)
+    md.append("## Trials that raised (failure reason \"error\")\n\n"
+              + (markdown(errors) if not errors.empty else "none\n"))
     atomic_write_text(out / "failures.csv", fails.to_csv(index=False))
-    atomic_write_text(out / "failures.html", html(fails, "Failure reasons (open layout)",
-                                                  "Per task and method, the count of each recorded reason."))
+    atomic_write_text(out / "failures.html", html(
+        fails, "Failure reasons (open layout)", "Per task and method, the count of each recorded "
+        "reason; \"error\": the trial raised, each one listed below with its message.",
+        more=(("Trials that raised", errors),)))
     atomic_write_text(out / "tables.md", "\n".join(md))
     atomic_write_json(out / "summary.json", {"source": str(paper_path), "rows": summary,
                                              "studies": list(studies)})

@@ -7,7 +7,8 @@ Placements are seeded by (seed, task, tolerance, layout, instance, trial index) 
 the method, so every method meets the same scenes. The policy runs inside the env's
 ground-truth guard (``YodoTaskEnv.policy_step``); the settling, the verdict and the scoring of
 its estimates against the truth (start pose, polarity, tracker) run outside it. A trial that
-raises is a recorded failure with the exception's message; the job goes on.
+raises is a recorded failure (``error``) with the exception's message; the job goes on
+(``fault.one_in`` injects such faults, seeded, to prove it).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from omegaconf import MISSING
 from yodo.sim.camera import CameraConfig
 from yodo.trials.disturbance import DisturbanceConfig, Push
 from yodo.trials.disturbance import validate as validate_disturbance
+from yodo.trials.faults import Fault, FaultConfig
+from yodo.trials.faults import validate as validate_faults
 
 from yodo.errors import ArtifactError, ConfigError, YodoError, require
 from yodo.io import atomic_write_text
@@ -58,6 +61,8 @@ class TrialsConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)  # the cell camera's sensor model
     # Fig. 5(e): a seeded push displaces the object in the hand during CatBC (trials.disturbance).
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    # Seeded faults: about one trial in fault.one_in raises inside the simulation (yodo.trials.faults).
+    fault: FaultConfig = field(default_factory=FaultConfig)
     # The study these trials belong to (config studies: Fig. 5b, the ablations): "paper" is the
     # grid of Tables I-III; kind and changes (its overrides) are carried into every record.
     study: str = "paper"
@@ -76,6 +81,7 @@ def validate(cfg: TrialsConfig) -> None:
     m = method(cfg.method)
     validate_camera(cfg.camera, "camera")
     validate_disturbance(cfg.disturbance)
+    validate_faults(cfg.fault)
     require(cfg.study_kind in STUDY_KINDS, "study_kind",
             f"must be one of {', '.join(STUDY_KINDS)}, got {cfg.study_kind!r}")
     validate_setting(cfg.task, cfg.tolerance_mm)
@@ -271,18 +277,31 @@ class Setting:
 
         cfg, env = self.cfg, self.env
         seed = placement_seed(cfg.seed, cfg.task, cfg.tolerance_mm, cfg.obstacle, self.instance, k)
-        env.reset(seed=seed, options=self.options)
+        record = dict(study=cfg.study, study_kind=cfg.study_kind, study_changes=list(cfg.study_changes),
+                      method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
+                      layout=layout(cfg.obstacle), instance=self.instance, trial=k, seed=seed)
+        t0 = time.perf_counter()
+        try:
+            env.reset(seed=seed, options=self.options)
+        except Exception as e:  # PhysX refused the scene: the trial is lost, not the job
+            return dict(record, success=False, failure_reason="error",
+                        failure_detail=f"reset: {type(e).__name__}: {e}", sim_s=0.0,
+                        wall_s=time.perf_counter() - t0)
         truth = _Truth(env)
         truth()  # the scene as the first frame shows it
         start = placement(np.linalg.inv(env.receptacle_pose) @ truth.box[0])
         env.control_listeners.append(truth)
         cell = Cell(env.observe, env.command, 1.0 / env.task.cell.control_hz, env.background_depth())
-        policy = push = None
+        policy = push = fault = None
         sampler = None
         ok, reason, detail = False, "", ""
-        t0, sim0 = time.perf_counter(), env.elapsed_s
+        sim0 = env.elapsed_s
         with contextlib.ExitStack() as stack:
             stack.callback(env.control_listeners.remove, truth)
+            if cfg.fault.one_in:
+                fault = Fault(cfg.fault, seed)
+                env.control_listeners.append(fault)
+                stack.callback(env.control_listeners.remove, fault)
             try:
                 policy = self.factory(cell, self.models(), cfg.task, seed)
                 if cfg.disturbance.enabled:
@@ -294,19 +313,18 @@ class Setting:
                 with env.policy_step():
                     policy.run()
                 env.hold(env.task.settle_s)
+                if not np.isfinite(env.object_pose).all():  # PhysX diverged: no verdict to trust
+                    raise FloatingPointError("the object's simulated pose is not finite")
                 ok, reason = env.verdict()
             except MotionFailure as failure:
                 reason, detail = env.blame(failure.reason, str(failure))
             except YodoError as e:
                 perception = policy is None or policy.phase == "perception"
-                reason = getattr(e, "failure_reason", None) or ("perception_failed" if perception else "exception")
+                reason = getattr(e, "failure_reason", None) or ("perception_failed" if perception else "error")
                 reason, detail = env.blame(reason, str(e))
-            except Exception as e:  # a trial that raises is a failure of the method, not the job's
-                reason, detail = env.blame("exception", f"{type(e).__name__}: {e}")
-        record = dict(
-            study=cfg.study, study_kind=cfg.study_kind, study_changes=list(cfg.study_changes),
-            method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
-            layout=layout(cfg.obstacle), instance=self.instance, trial=k, seed=seed,
+            except Exception as e:  # a fault (PhysX, NaN, a bug): data, with its message, not the job's end
+                reason, detail = "error", f"{type(e).__name__}: {e}"
+        record.update(
             receptacle=env.episode.receptacle["name"],
             demo_strategy=self.demo.meta.get("strategy") if self.demo is not None else None,
             start_placement=start,
@@ -314,7 +332,8 @@ class Setting:
             success=bool(ok),
             failure_reason=None if ok else reason, failure_detail=detail,
             sim_s=env.elapsed_s - sim0, wall_s=time.perf_counter() - t0,
-            disturbance=None if push is None else push.record())
+            disturbance=None if push is None else push.record(),
+            fault=None if fault is None else fault.record())
         if policy is not None:
             record.update(stopped_phase=policy.phase, subgoal=int(policy.subgoal),
                           subgoals=len(policy.look.targets) if policy.look is not None else None,

@@ -39,7 +39,7 @@ def test_the_carried_pose_follows_the_object_when_it_does_not_slip(assets_dir, t
         moved = np.linalg.norm(env.object_pose[:3, 3] - start["pose"][:3, 3])
     finally:
         env.close()
-    assert record["failure_reason"] != "exception", record["failure_detail"]
+    assert record["failure_reason"] != "error", record["failure_detail"]
     assert np.max(record["start_keypoint_err_mm"]) < 1e-6
     assert moved > 0.05  # from the table to the shaft
     assert record["inhand_err_mm_keypose"] < 1.5  # the grip's settling, not the journey

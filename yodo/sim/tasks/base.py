@@ -49,7 +49,7 @@ COLLISION_CHECK_PERIOD_S = 0.1
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
                    "spring_sideways", "spring_not_compressed", "outside", "not_released",
                    "planning_failed", "perception_failed", "keypoint_no_depth", "goal_infeasible", "timeout",
-                   "exception")
+                   "error")
 
 
 class GroundTruthError(YodoError):
