@@ -10,9 +10,29 @@ min_version("9.0")
 configfile: "conf/pipeline/default.yaml"
 
 
+# One line naming the key for a bad config, a study's overrides included (yodo/pipeline_config.py);
+# then Snakemake's validation, which also fills in the schema's defaults.
+if workflow.is_main_process:
+    import sys
+
+    from yodo.errors import ConfigError
+    from yodo.pipeline_config import check
+
+    try:
+        check(config, "workflow/schemas/config.schema.yaml")
+    except ConfigError as e:
+        sys.exit(f"yodo: pipeline config: {e}")
+
+
 validate(config, "workflow/schemas/config.schema.yaml")
 
 RESULTS = config["results_dir"]
+
+# A run killed with kill -9 leaves its locks behind; the same command again just goes on.
+if workflow.is_main_process:
+    from yodo.workflow_locks import remove_stale
+
+    remove_stale(".")
 
 
 report: "workflow/report/workflow.rst"

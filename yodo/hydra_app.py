@@ -108,6 +108,20 @@ def compose(stage: Stage, overrides: list[str]):
     return obj
 
 
+def check_overrides(stage: Stage, overrides: list[str]) -> None:
+    """Compose a stage's config with overrides, its required values left unset: unknown keys and
+    values of the wrong type are a ConfigError; ranges are the stage's validate, at its run."""
+    _register(stage)
+    GlobalHydra.instance().clear()
+    try:
+        with hydra.initialize_config_dir(version_base="1.3", config_dir=str(conf_dir()), job_name=stage.name):
+            hydra.compose(config_name=stage.config_name, overrides=list(overrides))
+    except (HydraException, OmegaConfBaseException, ValueError, TypeError) as e:
+        raise ConfigError("", _one_line(e)) from e
+    finally:
+        GlobalHydra.instance().clear()
+
+
 def run_stage(stage: Stage, overrides: list[str]) -> int:
     try:
         compose(stage, overrides)

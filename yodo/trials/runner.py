@@ -283,6 +283,8 @@ class Setting:
         t0 = time.perf_counter()
         try:
             env.reset(seed=seed, options=self.options)
+        except YodoError:  # the setting itself is wrong (a clearance without shafts): the job's error
+            raise
         except Exception as e:  # PhysX refused the scene: the trial is lost, not the job
             return dict(record, success=False, failure_reason="error",
                         failure_detail=f"reset: {type(e).__name__}: {e}", sim_s=0.0,
