@@ -25,3 +25,29 @@ def test_a_job_pins_itself_to_a_core_that_the_fewest_jobs_hold():
     counts = {int(k): v for k, v in counts.items()}
     assert counts[CORES[0]] >= 1  # the holder is counted
     assert len(chosen) == 1 and counts[chosen[0]] == min(counts.values())
+
+
+# Pins itself at a shared start instant, says where, and stays pinned a while.
+RACER = ("import os, sys, time; from yodo.cores import pin_one_core; "
+         "t = float(sys.argv[1]); time.sleep(max(0.0, t - time.time())); pin_one_core(); "
+         "print(sorted(os.sched_getaffinity(0))[0], flush=True); time.sleep(2)")
+
+
+@pytest.mark.skipif(len(CORES) != 2, reason="the race is between two jobs on two cores")
+def test_two_jobs_starting_together_take_the_two_cores():
+    from yodo.cores import _pinned_counts
+
+    if any(_pinned_counts(CORES).values()):
+        pytest.skip("other processes hold cores here; the counts would decide, not the race")
+    import time
+
+    start = str(time.time() + 1.5)  # both past their imports by then
+    racers = [subprocess.Popen([sys.executable, "-c", RACER, start], stdout=subprocess.PIPE, text=True)]
+    while True:  # until the next pid has the first's parity, as two jobs' pids often have
+        spacer = subprocess.Popen(["true"])
+        spacer.wait()
+        if spacer.pid % 2 != racers[0].pid % 2:
+            break
+    racers.append(subprocess.Popen([sys.executable, "-c", RACER, start], stdout=subprocess.PIPE, text=True))
+    cores = [int(p.communicate(timeout=60)[0].strip()) for p in racers]
+    assert sorted(cores) == CORES

@@ -35,16 +35,20 @@ def _snakemake(*args, cwd, timeout=1800):
                     f"started jobs finished; the last lines:\n" + "\n".join(lines[-40:]))
 
 
-@pytest.fixture(scope="module")
-def workdir(tmp_path_factory):
-    """A copy of the workflow files, so the smoke run writes nowhere in the checkout."""
-    wd = tmp_path_factory.mktemp("smoke")
+def copy_workflow(wd: Path) -> Path:
+    """A copy of the workflow files in wd, so that a run there writes nowhere in the checkout."""
     shutil.copy(REPO / "Snakefile", wd / "Snakefile")
     shutil.copytree(REPO / "workflow", wd / "workflow")
+    shutil.copytree(REPO / "profiles", wd / "profiles")  # the default profile, read from here
     shutil.copytree(REPO / "conf" / "pipeline", wd / "conf" / "pipeline")
     shutil.copytree(REPO / "conf" / "category", wd / "conf" / "category")  # the test instances
     shutil.copytree(REPO / "data", wd / "data")  # the paper's figures, for the tables
     return wd
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    return copy_workflow(tmp_path_factory.mktemp("smoke"))
 
 
 @pytest.mark.parametrize("configfile", ["conf/pipeline/default.yaml", "conf/pipeline/smoke.yaml"])
@@ -91,7 +95,9 @@ def test_lint_leaves_only_the_justified_conda_lint(workdir):
 def test_bad_pipeline_config_is_rejected(workdir):
     r = _snakemake("-n", "--cores", "2", "--config", "categories=[spoon]", cwd=workdir)
     assert r.returncode != 0
-    assert "spoon" in r.stdout + r.stderr
+    ours = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.startswith("yodo:")]
+    assert ours == ["yodo: pipeline config: categories[0]: 'spoon' is not one of ['gear', 'battery']"], r.stderr
+    assert "Traceback" not in r.stderr and "Failed validating" not in r.stderr
 
 
 def test_smoke_dag_runs_end_to_end(workdir):

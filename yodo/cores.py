@@ -9,6 +9,7 @@ Open3D nor anything that does, and callers pin first.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 
@@ -32,6 +33,22 @@ def _pinned_counts(cores: list[int]) -> dict[int, int]:
     return counts
 
 
+@contextlib.contextmanager
+def _machine_lock():
+    """One process at a time on this machine between counting the pinned cores and pinning.
+    Two Snakemake jobs that started in the same instant both found no core taken and, by pid
+    parity, half the time took the same one: the smoke DAG ran at half speed."""
+    import fcntl
+    import tempfile
+
+    with open(os.path.join(tempfile.gettempdir(), "yodo-pin-one-core.lock"), "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def pin_one_core(k: int | None = None) -> None:
     """Run this process on one core: the k-th of those it may use (default: the one with the
     fewest processes pinned to it, ties by pid). Choosing by pid alone put two Snakemake jobs
@@ -44,12 +61,12 @@ def pin_one_core(k: int | None = None) -> None:
     if hasattr(os, "sched_setaffinity"):
         cores = sorted(os.sched_getaffinity(0))
         if k is None:
-            counts = _pinned_counts(cores)
-            low = min(counts.values())
-            free = [c for c in cores if counts[c] == low]
-            core = free[os.getpid() % len(free)]
+            with _machine_lock():  # jobs started together would count the same cores free
+                counts = _pinned_counts(cores)
+                low = min(counts.values())
+                free = [c for c in cores if counts[c] == low]
+                os.sched_setaffinity(0, {free[os.getpid() % len(free)]})
         else:
-            core = cores[k % len(cores)]
-        os.sched_setaffinity(0, {core})
+            os.sched_setaffinity(0, {cores[k % len(cores)]})
     if "cv2" in sys.modules:
         sys.modules["cv2"].setNumThreads(1)

@@ -71,7 +71,7 @@ def test_trials_that_raised_count_as_failures_and_are_listed_with_their_message(
     fails = pd.read_csv(tmp_path / "failures.csv").set_index(["task", "method"])
     assert fails.loc[("battery_standing", "Ours"), "error"] == 1
     md = (tmp_path / "tables.md").read_text().split('## Trials that raised (failure reason "error")')[1]
-    assert "| battery_standing | Ours | - | open | battery1 | 4 | InjectedFault: at step 7 |" in md
+    assert "| battery_standing | Ours | - | open | battery1 | 4 | InjectedFault: at step 7 |" in md  # no study column
     assert "InjectedFault: at step 7" in (tmp_path / "failures.html").read_text()
 
 

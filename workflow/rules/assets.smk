@@ -12,6 +12,9 @@ rule assets:
         generator_count=config["assets"]["generator_count"],
         generator_seed=config["seed"],
     threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
     shell:
         "yodo assets category={wildcards.category} out_dir={output} "
         "category.generator.count={params.generator_count} category.generator.seed={params.generator_seed} "

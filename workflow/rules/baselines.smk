@@ -18,6 +18,11 @@ rule baseline_data:
         azimuths=config["baselines"]["ring_azimuths"],
         seed=config["seed"],
     threads: 2
+    resources:
+        mem_mb=6000,
+        # ~5 min a category at 2 rest poses x 91 camera poses per training instance.
+        runtime=runtime_min(1.7 * config["baselines"]["placements_per_instance"]
+                            * (9 * config["baselines"]["ring_azimuths"] + 1)),
     shell:
         "yodo baseline-data category={wildcards.category} assets_dir={input} out_dir={output} "
         "placements_per_instance={params.placements} ring_azimuths={params.azimuths} "
@@ -45,7 +50,9 @@ rule train_kpam:
     # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load (NUNOCS).
     threads: 1
     resources:
-        gpus=1 if config["profile"] == "paper" else 0,
+        mem_mb=TRAIN_MEM_MB,
+        runtime=TRAIN_RUNTIME["kpam"][config["profile"]],
+        gpu=training_gpus(),
     shell:
         "yodo train-kpam category={wildcards.category} variant={wildcards.variant} "
         "kpam_net={params.profile} seed={params.seed} data_dir={input} out_dir={params.out_dir} "
@@ -72,6 +79,9 @@ rule eval_kpam:
         seed=config["seed"],
         run_dir=lambda w: f"{RESULTS}/baselines/{w.variant}/{w.category}/.hydra_run_eval",
     threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=runtime_min(60 + 2 * config["baselines"]["eval_views"]),
     shell:
         "yodo eval-kpam checkpoint={input.model} assets_dir={params.assets} views={params.views} "
         "seed={params.seed} out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"
@@ -96,7 +106,9 @@ rule train_don:
         out_dir=lambda w: f"{RESULTS}/baselines/don/{w.category}",
     threads: 1
     resources:
-        gpus=1 if config["profile"] == "paper" else 0,
+        mem_mb=TRAIN_MEM_MB,
+        runtime=TRAIN_RUNTIME["don"][config["profile"]],
+        gpu=training_gpus(),
     shell:
         "yodo train-don category={wildcards.category} don_net={params.profile} seed={params.seed} "
         "data_dir={input.data} assets_dir={input.assets} out_dir={params.out_dir} "
@@ -120,6 +132,9 @@ rule don_keypoints:
         assets=lambda w, input: os.path.dirname(input.assets),
         run_dir=lambda w: f"{RESULTS}/baselines/don/keypoints/.hydra_run_{w.task}",
     threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=10,
     shell:
         "yodo don-keypoints demo_dir={params.demo_dir} checkpoint={input.model} "
         "assets_dir={params.assets} out={output} hydra.run.dir={params.run_dir} > {log} 2>&1"
@@ -143,6 +158,10 @@ rule eval_don:
         seed=config["seed"],
         run_dir=lambda w: f"{RESULTS}/baselines/don/{w.category}/.hydra_run_eval",
     threads: 1
+    resources:
+        mem_mb=3000,
+        # The same cell scenes as kPAM's, once per task of the category.
+        runtime=runtime_min(60 + 6 * config["baselines"]["eval_views"]),
     shell:
         "yodo eval-don checkpoint={input.model} 'references=[{params.references}]' "
         "assets_dir={params.assets} views={params.views} seed={params.seed} out={output} "

@@ -17,6 +17,42 @@ wildcard_constraints:
     tolerance="none|[0-9.]+",
 
 
+# Cluster resources: every rule declares threads, mem_mb and runtime (minutes) so a SLURM or
+# Kubernetes job asks for what it needs; locally only --cores limits (mem_mb and runtime are not
+# enforced unless given to --resources). Runtimes are 3x the job's time on the 2-core machine at
+# the cpu profile (docs/studies_and_report.md, "Running time"), scaled by the config where the
+# work does, and at least 10 min so a slow node or start-up never kills a short job. mem_mb is at
+# least twice the smoke run's max RSS (benchmark: files).
+def runtime_min(seconds):
+    import math
+
+    return max(10, math.ceil(3 * seconds / 60))
+
+
+# Net training by compute profile: cpu is 3x the measured job (NUNOCS 22 min, kPAM 13, DON 15);
+# paper was never run here (a GPU for NUNOCS and kPAM), so it gets a bound GPU partitions allow.
+TRAIN_RUNTIME = {
+    "nunocs": {"smoke": 10, "cpu": 66, "paper": 720},
+    "kpam": {"smoke": 10, "cpu": 40, "paper": 240},
+    "don": {"smoke": 10, "cpu": 45, "paper": 720},
+}
+TRAIN_MEM_MB = 16000 if config["profile"] == "paper" else 4000
+
+
+# GPUs per net-training job (config training_gpus; default 1 under the paper profile, whose
+# NUNOCS and kPAM nets train on cuda). The executors read resource `gpu`; None leaves it unset,
+# since the Kubernetes plugin treats any `gpu`, 0 included, as a GPU request.
+def training_gpus():
+    return config.get("training_gpus", 1 if config["profile"] == "paper" else 0) or None
+
+
+# A trial job runs every instance's trials in one process: 5-8 s a trial on an idle core, ~14
+# under load, plus a minute of start-up; 10 s a trial before the headroom.
+def trials_runtime(wildcards):
+    n = len(trial_instances(TASK_CATEGORY[wildcards.task])) * config["trials"]["trials_per_setting"]
+    return runtime_min(60 + 10 * n)
+
+
 # The commands that a study reruns with overrides of its own (rules study_train_nunocs,
 # study_parse_demo), one place for both uses.
 TRAIN_NUNOCS = (

@@ -20,6 +20,9 @@ rule record_demo:
         seed=config["seed"],
         assets=f"{RESULTS}/assets",
     threads: 1
+    resources:
+        mem_mb=6000,
+        runtime=10,
     shell:
         "yodo record-demo task={wildcards.task} strategy={wildcards.strategy} "
         "instance={params.instance} clearance_mm={params.clearance} seed={params.seed} "
@@ -47,6 +50,9 @@ rule parse_demo:
         assets=f"{RESULTS}/assets",
         overrides="",
     threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=10,
     shell:
         PARSE_DEMO
 
@@ -66,6 +72,9 @@ rule score_demo:
         demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
         assets=f"{RESULTS}/assets",
     threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
     shell:
         "yodo score-demo demo_dir={params.demo_dir} assets_dir={params.assets} out={output} "
         "hydra.run.dir={params.demo_dir}/.hydra_run_score > {log} 2>&1"

@@ -14,6 +14,10 @@ rule datagen:
         samples=config["nunocs"]["samples"],
         seed=config["seed"],
     threads: 2
+    resources:
+        mem_mb=4000,
+        # 517-562 s for 8000 samples on 2 workers.
+        runtime=runtime_min(0.07 * config["nunocs"]["samples"]),
     shell:
         "yodo datagen category={wildcards.category} split=train assets_dir={input} out_dir={output} "
         "samples={params.samples} seed={params.seed} workers={threads} "
@@ -34,6 +38,9 @@ rule datagen_eval:
         # Fresh scenes: a seed stream of its own, never the training one.
         seed=config["seed"] + 1000003,
     threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=runtime_min(0.07 * config["nunocs"]["eval_samples"]),
     shell:
         "yodo datagen category={wildcards.category} split=test assets_dir={input} out_dir={output} "
         "samples={params.samples} seed={params.seed} workers={threads} "
@@ -59,8 +66,9 @@ rule train_nunocs:
     # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load.
     threads: 1
     resources:
-        # Cluster profiles map this to a GPU request for the paper profile.
-        gpus=1 if config["profile"] == "paper" else 0,
+        mem_mb=TRAIN_MEM_MB,
+        runtime=TRAIN_RUNTIME["nunocs"][config["profile"]],
+        gpu=training_gpus(),
     shell:
         TRAIN_NUNOCS
 
@@ -80,6 +88,9 @@ rule eval_nunocs:
         run_dir=lambda w: f"{RESULTS}/nunocs/{w.category}/.hydra_run_eval",
         cell_start_views=config["nunocs"]["cell_start_views"],
     threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=runtime_min(60),
     shell:
         "yodo eval-nunocs category={wildcards.category} checkpoint={input.model} data_dir={input.data} "
         "assets_dir={input.assets} cell_start_views={params.cell_start_views} "

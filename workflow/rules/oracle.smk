@@ -18,6 +18,10 @@ rule oracle:
         obstacle=lambda w: "true" if w.layout == "wall" else "false",
         run_dir=lambda w: f"{RESULTS}/oracle/.hydra_run/{w.task}_{w.tolerance}_{w.layout}",
     threads: 1
+    resources:
+        mem_mb=2000,
+        # 18-25 s for 20 episodes.
+        runtime=runtime_min(30 + 2 * config["oracle"]["episodes"]),
     shell:
         "yodo oracle task={wildcards.task} tolerance_mm={params.tolerance} obstacle={params.obstacle} "
         "episodes={params.episodes} seed={params.seed} assets_dir={params.assets} out={output} "
@@ -36,6 +40,10 @@ rule oracle_summary:
     params:
         inputs=lambda w, input: ",".join(input),
         run_dir=f"{RESULTS}/oracle/.hydra_run/summary",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
     shell:
         "yodo oracle-summary 'inputs=[{params.inputs}]' out={output} "
         "hydra.run.dir={params.run_dir} > {log} 2>&1"

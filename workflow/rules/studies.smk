@@ -21,7 +21,9 @@ rule study_train_nunocs:
         overrides=lambda w: " ".join(study(w.study).get("nunocs", [])),
     threads: 1
     resources:
-        gpus=1 if config["profile"] == "paper" else 0,
+        mem_mb=TRAIN_MEM_MB,
+        runtime=TRAIN_RUNTIME["nunocs"][config["profile"]],
+        gpu=training_gpus(),
     shell:
         TRAIN_NUNOCS
 
@@ -46,5 +48,8 @@ rule study_parse_demo:
         assets=f"{RESULTS}/assets",
         overrides=lambda w: " ".join(study(w.study).get("parse", [])),
     threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=10,
     shell:
         PARSE_DEMO

@@ -31,6 +31,13 @@ rule trials:
         instances=lambda w: ",".join(trial_instances(TASK_CATEGORY[w.task])),
         run_dir=lambda w: f"{RESULTS}/trials/.hydra_run/{w.study}_{w.method}_{w.task}_{w.tolerance}_{w.layout}",
     threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=trials_runtime,
+    # Minutes-long jobs at the default trials_per_setting: a cluster profile bundles them
+    # (group-components); local runs ignore groups.
+    group:
+        "trials"
     shell:
         "yodo trials method={wildcards.method} task={wildcards.task} "
         "tolerance_mm={params.tolerance} obstacle={params.obstacle} 'instances=[{params.instances}]' "
@@ -42,7 +49,9 @@ rule trials:
 rule tables:
     input:
         records=trial_files(),
-        paper=os.path.join(workflow.basedir, "data", "paper_tables.json"),
+        # A tracked file read in place: on Kubernetes it comes with the deployed sources, not
+        # from the storage bucket.
+        paper=local("data/paper_tables.json"),
     output:
         f"{RESULTS}/tables/trials.md",
         f"{RESULTS}/tables/trials.csv",
@@ -76,6 +85,10 @@ rule tables:
         out_dir=lambda w, output: os.path.dirname(output[0]),
         paper_dir=lambda w, output: os.path.dirname(output[-1]),
         run_dir=f"{RESULTS}/tables/.hydra_run",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
     shell:
         "yodo tables 'inputs=[{params.inputs}]' out_dir={params.out_dir} paper={input.paper} "
         "paper_dir={params.paper_dir} "
@@ -98,6 +111,10 @@ rule runtimes:
         benchmarks=f"{RESULTS}/benchmarks",
         out_dir=lambda w, output: os.path.dirname(output[0]),
         run_dir=f"{RESULTS}/paper/.hydra_run_runtimes",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
     shell:
         "yodo runtimes benchmarks_dir={params.benchmarks} out_dir={params.out_dir} "
         "hydra.run.dir={params.run_dir} > {log} 2>&1"

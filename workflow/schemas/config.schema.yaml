@@ -14,6 +14,13 @@ properties:
     type: string
     enum: [smoke, cpu, paper]
     description: compute profile of the learning stages (smoke = seconds, cpu = these 2-core machines, paper = GPU/cluster)
+  training_gpus:
+    type: integer
+    minimum: 0
+    description: >-
+      GPUs each net-training job asks a cluster for (rules train_nunocs, study_train_nunocs,
+      train_kpam, train_don; the executors' resource `gpu`); default 1 under the paper profile,
+      else 0. Local runs are not limited by it.
   camera:
     type: string
     enum: [raycast, sapien]

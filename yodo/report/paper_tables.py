@@ -127,7 +127,7 @@ def errors_frame(df: pd.DataFrame) -> pd.DataFrame:
     err = df[df.failure_reason == "error"].copy()
     err["method"] = err.method.map(lambda m: NAMES.get(m, m))
     err["tolerance_mm"] = err.tolerance_mm.map(lambda t: "-" if pd.isna(t) else f"{t:g}")
-    cols = ["task", "method", "tolerance_mm", "layout", "instance", "trial", "seed", "failure_detail"]
+    cols = ["study", "task", "method", "tolerance_mm", "layout", "instance", "trial", "seed", "failure_detail"]
     return err[[c for c in cols if c in err]].reset_index(drop=True)
 
 
@@ -170,8 +170,10 @@ def html(frame: pd.DataFrame, title: str, note: str = "", more: tuple = ()) -> s
             + "</body></html>\n")
 
 
-def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies: list[dict] = ()) -> list[dict]:
-    """The tables of the paper study's records; ``studies``: the studies' compared rows, for summary.json."""
+def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies: list[dict] = (),
+          every: pd.DataFrame | None = None) -> list[dict]:
+    """The tables of the paper study's records; ``studies``: the studies' compared rows, for
+    summary.json; ``every``: all studies' records, whose trials that raised are listed."""
     from yodo.io import atomic_write_json, atomic_write_text
 
     paper = load_paper(paper_path)
@@ -189,7 +191,7 @@ def write(df: pd.DataFrame, paper_path: str | Path, out_dir: str | Path, studies
         md.append(f"## Table {number}: {title}\n\n" + markdown(frame))
     fails = failures_frame(df)
     md.append("## Failure reasons (open layout)\n\n" + (markdown(fails) if not fails.empty else "none\n"))
-    errors = errors_frame(df)
+    errors = errors_frame(df if every is None else every)
     md.append("## Trials that raised (failure reason \"error\")\n\n"
               + (markdown(errors) if not errors.empty else "none\n"))
     atomic_write_text(out / "failures.csv", fails.to_csv(index=False))

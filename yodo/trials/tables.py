@@ -90,7 +90,7 @@ def run_stage(cfg: TablesConfig) -> None:
     atomic_write_text(out / "trials.csv", per_instance(df).to_csv(index=False))
     atomic_write_text(out / "trials.md", markdown(df))
     paper = paper_study(df)
-    write_paper_tables(paper, cfg.paper, cfg.paper_dir, studies=write_studies(df, cfg.paper_dir))
+    write_paper_tables(paper, cfg.paper, cfg.paper_dir, studies=write_studies(df, cfg.paper_dir), every=df)
     write_figures(paper, cfg.paper_dir, studies=df)
     log.info("%d trials from %d record files -> %s, %s", len(df), len(cfg.inputs), out, cfg.paper_dir)
     print(markdown(df))
