@@ -13,6 +13,17 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(autouse=True)
+def _keep_all_cores():
+    """A benchmark run in-process pins the process to one core (yodo.cores), and every later
+    subprocess would inherit it: the smoke DAG, after tests/bench, ran its two jobs on one core
+    at half speed. So each test gives the process back the cores it had."""
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    yield
+    if cores is not None and os.sched_getaffinity(0) != cores:
+        os.sched_setaffinity(0, cores)
+
+
 def compose_assets(*overrides: str):
     from yodo.hydra_app import compose
     from yodo.stages import STAGES

@@ -51,3 +51,17 @@ def test_two_jobs_starting_together_take_the_two_cores():
     racers.append(subprocess.Popen([sys.executable, "-c", RACER, start], stdout=subprocess.PIPE, text=True))
     cores = [int(p.communicate(timeout=60)[0].strip()) for p in racers]
     assert sorted(cores) == CORES
+
+
+@pytest.mark.skipif(len(CORES) < 2, reason="needs two cores to lose one")
+def test_a_benchmark_run_in_process_pins_the_test_process():
+    from yodo.cores import pin_one_core
+
+    pin_one_core(0)  # what yodo.bench.trials, demo and tracker_cell do when a test calls them
+    assert len(os.sched_getaffinity(0)) == 1
+
+
+@pytest.mark.skipif(len(CORES) < 2, reason="needs two cores to lose one")
+def test_the_next_test_has_its_cores_back():
+    """tests/conftest.py's _keep_all_cores: else the smoke DAG runs on one core."""
+    assert sorted(os.sched_getaffinity(0)) == CORES

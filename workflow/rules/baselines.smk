@@ -46,7 +46,7 @@ rule train_kpam:
     params:
         profile=config["profile"],
         seed=config["seed"],
-        out_dir=lambda w: f"{RESULTS}/baselines/{w.variant}/{w.category}",
+        out_dir=lambda w, output: os.path.dirname(output.model),
     # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load (NUNOCS).
     threads: 1
     resources:
@@ -77,7 +77,7 @@ rule eval_kpam:
         assets=lambda w, input: os.path.dirname(input.assets),
         views=config["baselines"]["eval_views"],
         seed=config["seed"],
-        run_dir=lambda w: f"{RESULTS}/baselines/{w.variant}/{w.category}/.hydra_run_eval",
+        run_dir=lambda w, output: f"{os.path.dirname(output[0])}/.hydra_run_eval",
     threads: 1
     resources:
         mem_mb=3000,
@@ -103,7 +103,7 @@ rule train_don:
     params:
         profile=config["profile"],
         seed=config["seed"],
-        out_dir=lambda w: f"{RESULTS}/baselines/don/{w.category}",
+        out_dir=lambda w, output: os.path.dirname(output.model),
     threads: 1
     resources:
         mem_mb=TRAIN_MEM_MB,
@@ -130,7 +130,7 @@ rule don_keypoints:
     params:
         demo_dir=lambda w, input: os.path.dirname(input.demo),
         assets=lambda w, input: os.path.dirname(input.assets),
-        run_dir=lambda w: f"{RESULTS}/baselines/don/keypoints/.hydra_run_{w.task}",
+        run_dir=lambda w, output: f"{os.path.dirname(output[0])}/.hydra_run_{w.task}",
     threads: 1
     resources:
         mem_mb=3000,
@@ -156,7 +156,7 @@ rule eval_don:
         assets=lambda w, input: os.path.dirname(input.assets),
         views=config["baselines"]["eval_views"],
         seed=config["seed"],
-        run_dir=lambda w: f"{RESULTS}/baselines/don/{w.category}/.hydra_run_eval",
+        run_dir=lambda w, output: f"{os.path.dirname(output[0])}/.hydra_run_eval",
     threads: 1
     resources:
         mem_mb=3000,

@@ -53,6 +53,18 @@ def trials_runtime(wildcards):
     return runtime_min(60 + 10 * n)
 
 
+# The folders a stage takes come from the job's declared input and output (params functions get
+# them), never from RESULTS: under a storage provider (the Kubernetes profile) those are the job's
+# local copies (.snakemake/storage/...), and RESULTS/... would name folders the job never gets.
+# `parent(path, 2)` is the folder above the one holding `path`.
+def parent(path, levels=1):
+    import os
+
+    for _ in range(levels):
+        path = os.path.dirname(path)
+    return path
+
+
 # The commands that a study reruns with overrides of its own (rules study_train_nunocs,
 # study_parse_demo), one place for both uses.
 TRAIN_NUNOCS = (
@@ -120,8 +132,9 @@ def study_names():
     return names
 
 
-def study_nunocs_dir(name):
-    return f"{RESULTS}/studies/{name}/nunocs" if study(name).get("nunocs") else f"{RESULTS}/nunocs"
+# A study's NUNOCS folder, under `results` (RESULTS, or RESULTS as a job sees it: see parent).
+def study_nunocs_dir(name, results=RESULTS):
+    return f"{results}/studies/{name}/nunocs" if study(name).get("nunocs") else f"{results}/nunocs"
 
 
 def study_demo(name, task):

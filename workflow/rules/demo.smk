@@ -14,11 +14,12 @@ rule record_demo:
     benchmark:
         f"{RESULTS}/benchmarks/record_demo/{{task}}_{{strategy}}.tsv"
     params:
-        out_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
+        out_dir=lambda w, output: parent(output.video),
         instance=lambda w: demo_setting(w).get("instance") or "null",
         clearance=config["demo_clearance_mm"],
         seed=config["seed"],
-        assets=f"{RESULTS}/assets",
+        # The task envs take the folder of every category's assets.
+        assets=lambda w, input: parent(input[0]),
     threads: 1
     resources:
         mem_mb=6000,
@@ -44,10 +45,11 @@ rule parse_demo:
     benchmark:
         f"{RESULTS}/benchmarks/parse_demo/{{task}}_{{strategy}}.tsv"
     params:
-        demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
-        out_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
-        nunocs=f"{RESULTS}/nunocs",
-        assets=f"{RESULTS}/assets",
+        demo_dir=lambda w, input: parent(input.video),
+        out_dir=lambda w, output: parent(output.parsed),
+        # The folders above the category's net and assets.
+        nunocs=lambda w, input: parent(input.model, 2),
+        assets=lambda w, input: parent(input.assets),
         overrides="",
     threads: 1
     resources:
@@ -69,12 +71,13 @@ rule score_demo:
     benchmark:
         f"{RESULTS}/benchmarks/score_demo/{{task}}_{{strategy}}.tsv"
     params:
-        demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
-        assets=f"{RESULTS}/assets",
+        demo_dir=lambda w, input: parent(input.parsed),
+        assets=lambda w, input: parent(input.assets),
+        run_dir=lambda w, output: f"{parent(output[0])}/.hydra_run_score",
     threads: 1
     resources:
         mem_mb=1000,
         runtime=10,
     shell:
         "yodo score-demo demo_dir={params.demo_dir} assets_dir={params.assets} out={output} "
-        "hydra.run.dir={params.demo_dir}/.hydra_run_score > {log} 2>&1"
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"

@@ -61,7 +61,7 @@ rule train_nunocs:
     params:
         profile=config["profile"],
         seed=config["seed"],
-        out_dir=lambda w: f"{RESULTS}/nunocs/{w.category}",
+        out_dir=lambda w, output: parent(output.model),
         overrides="",
     # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load.
     threads: 1
@@ -85,7 +85,7 @@ rule eval_nunocs:
     benchmark:
         f"{RESULTS}/benchmarks/eval_nunocs/{{category}}.tsv"
     params:
-        run_dir=lambda w: f"{RESULTS}/nunocs/{w.category}/.hydra_run_eval",
+        run_dir=lambda w, output: f"{parent(output[0])}/.hydra_run_eval",
         cell_start_views=config["nunocs"]["cell_start_views"],
     threads: 1
     resources:

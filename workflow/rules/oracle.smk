@@ -14,9 +14,10 @@ rule oracle:
         tolerance=lambda w: "null" if w.tolerance == "none" else w.tolerance,
         episodes=config["oracle"]["episodes"],
         seed=config["seed"],
-        assets=f"{RESULTS}/assets",
+        # The task envs take the folder of every category's assets.
+        assets=lambda w, input: parent(input[0]),
         obstacle=lambda w: "true" if w.layout == "wall" else "false",
-        run_dir=lambda w: f"{RESULTS}/oracle/.hydra_run/{w.task}_{w.tolerance}_{w.layout}",
+        run_dir=lambda w, output: f"{parent(output[0], 2)}/.hydra_run/{w.task}_{w.tolerance}_{w.layout}",
     threads: 1
     resources:
         mem_mb=2000,
@@ -39,7 +40,7 @@ rule oracle_summary:
         f"{RESULTS}/benchmarks/oracle/summary.tsv"
     params:
         inputs=lambda w, input: ",".join(input),
-        run_dir=f"{RESULTS}/oracle/.hydra_run/summary",
+        run_dir=lambda w, output: f"{parent(output[0])}/.hydra_run/summary",
     threads: 1
     resources:
         mem_mb=1000,

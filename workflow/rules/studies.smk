@@ -17,7 +17,7 @@ rule study_train_nunocs:
     params:
         profile=config["profile"],
         seed=config["seed"],
-        out_dir=lambda w: f"{RESULTS}/studies/{w.study}/nunocs/{w.category}",
+        out_dir=lambda w, output: parent(output.model),
         overrides=lambda w: " ".join(study(w.study).get("nunocs", [])),
     threads: 1
     resources:
@@ -42,10 +42,11 @@ rule study_parse_demo:
     benchmark:
         f"{RESULTS}/benchmarks/study_parse_demo/{{study}}_{{task}}_{{strategy}}.tsv"
     params:
-        demo_dir=lambda w: f"{RESULTS}/demos/{w.task}/{w.strategy}",
-        out_dir=lambda w: f"{RESULTS}/studies/{w.study}/demos/{w.task}/{w.strategy}",
-        nunocs=lambda w: study_nunocs_dir(w.study),
-        assets=f"{RESULTS}/assets",
+        demo_dir=lambda w, input: parent(input.video),
+        out_dir=lambda w, output: parent(output.parsed),
+        # The folders above the category's net (the study's or the paper's) and assets.
+        nunocs=lambda w, input: parent(input.model, 2),
+        assets=lambda w, input: parent(input.assets),
         overrides=lambda w: " ".join(study(w.study).get("parse", [])),
     threads: 1
     resources:

@@ -21,15 +21,18 @@ rule trials:
         obstacle=lambda w: "true" if w.layout == "wall" else "false",
         trials=config["trials"]["trials_per_setting"],
         seed=config["seed"],
-        assets=f"{RESULTS}/assets",
-        nunocs=lambda w: study_nunocs_dir(w.study),
-        baselines=f"{RESULTS}/baselines",
+        # The folders the runner reads a method's files from, as this job sees RESULTS (the
+        # folder above the assets' one): only the method's are inputs, the others go unread.
+        assets=lambda w, input: os.path.dirname(input.assets),
+        nunocs=lambda w, input: study_nunocs_dir(w.study, parent(input.assets, 2)),
+        baselines=lambda w, input: f"{parent(input.assets, 2)}/baselines",
         demo=lambda w, input: f"demo={input.demo}" if "demo" in input.keys() else "demo=null",
         study=lambda w: f"study={w.study} study_kind={study(w.study)['kind']} "
         f"study_changes={hydra_list(study_changes(w.study))}",
         overrides=lambda w: " ".join(study(w.study).get("trials", [])),
         instances=lambda w: ",".join(trial_instances(TASK_CATEGORY[w.task])),
-        run_dir=lambda w: f"{RESULTS}/trials/.hydra_run/{w.study}_{w.method}_{w.task}_{w.tolerance}_{w.layout}",
+        run_dir=lambda w, output: f"{parent(output[0], 4)}/.hydra_run/"
+        f"{w.study}_{w.method}_{w.task}_{w.tolerance}_{w.layout}",
     threads: 1
     resources:
         mem_mb=3000,
@@ -84,7 +87,7 @@ rule tables:
         inputs=lambda w, input: ",".join(input.records),
         out_dir=lambda w, output: os.path.dirname(output[0]),
         paper_dir=lambda w, output: os.path.dirname(output[-1]),
-        run_dir=f"{RESULTS}/tables/.hydra_run",
+        run_dir=lambda w, output: f"{os.path.dirname(output[0])}/.hydra_run",
     threads: 1
     resources:
         mem_mb=2000,
@@ -108,9 +111,11 @@ rule runtimes:
     benchmark:
         f"{RESULTS}/benchmarks/runtimes/runtimes.tsv"
     params:
-        benchmarks=f"{RESULTS}/benchmarks",
+        # Every job's benchmark file, which are no inputs here: on Kubernetes they are in the
+        # bucket, not in this job's folder (README, "Cluster").
+        benchmarks=lambda w, output: f"{parent(output[0], 2)}/benchmarks",
         out_dir=lambda w, output: os.path.dirname(output[0]),
-        run_dir=f"{RESULTS}/paper/.hydra_run_runtimes",
+        run_dir=lambda w, output: f"{os.path.dirname(output[0])}/.hydra_run_runtimes",
     threads: 1
     resources:
         mem_mb=1000,
