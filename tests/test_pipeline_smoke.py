@@ -203,6 +203,21 @@ def test_smoke_dag_runs_end_to_end(workdir):
         "disturbance", "disturbance", ["trials:disturbance.enabled=true", "trials:camera.depth_noise_sigma_m=0.0006"])
     assert record["failure_reason"] != "error", record["failure_detail"]
     assert record["disturbance"] is not None
+    # Seeded faults: the drawn trials are records with reason error and the message, the job
+    # finished its other trials, and the tables list exactly the trials that raised.
+    path = results / "trials" / "faults" / "ours" / "battery_standing" / "none_open.jsonl"
+    records = [json.loads(ln) for ln in path.read_text().splitlines()]
+    assert [r["trial"] for r in records] == [0, 1, 2]
+    # A drawn fault fires only if the trial reaches its control step (one that fails planning
+    # first never does), so the reason is error exactly when it fired.
+    for r in records:
+        assert r["fault"]["drawn"] or not r["fault"]["fired"], r
+        assert (r["failure_reason"] == "error") == r["fault"]["fired"], r
+    raised = [r for r in records if r["fault"]["fired"]]
+    assert 0 < len(raised) < len(records)
+    assert all("injected fault at control step" in r["failure_detail"] for r in raised)
+    listed = paper.split('## Trials that raised (failure reason "error")')[1]
+    assert listed.count("injected fault at control step") == len(raised)
     compared = json.loads((results / "paper" / "summary.json").read_text())["studies"]
     assert {(r["kind"], r["study"]) for r in compared} == {("disturbance", "default"), ("disturbance", "disturbance")}
     runtimes = (results / "paper" / "runtimes.md").read_text()

@@ -35,6 +35,9 @@ trials:
     - {task: gear_insertion, tolerance_mm: 5.0, methods: [ours, kpam, don_bc]}
     - {task: battery_standing, methods: [ours, kpam2_bc]}
     - {task: battery_assembly}
-studies:   # one that overrides the trials; the ones that retrain or parse again are in the dry runs' DAG
+studies:   # ones that override the trials; the ones that retrain or parse again are in the dry runs' DAG
   - {name: disturbance, kind: disturbance, trials: [disturbance.enabled=true, camera.depth_noise_sigma_m=0.0006],
      methods: [ours], settings: [{task: gear_insertion, tolerance_mm: 5.0}]}
+  # Seeded faults: about one trial in two raises inside the simulation; the job still finishes.
+  - {name: faults, kind: fault, trials: [fault.one_in=2, trials=3], methods: [ours],
+     settings: [{task: battery_standing}]}

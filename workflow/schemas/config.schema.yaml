@@ -166,8 +166,11 @@ properties:
           not: {const: paper}
         kind:
           type: string
-          enum: [strategy, ablation, disturbance]
-          description: strategy = Fig. 5(b), ablation = the ablation table, disturbance = Fig. 5(e)
+          enum: [strategy, ablation, disturbance, fault]
+          description: >-
+            strategy = Fig. 5(b), ablation = the ablation table, disturbance = Fig. 5(e),
+            fault = a reliability check (trials.fault.one_in): in no table, its trials that
+            raised listed with the others
         demo_strategy:
           type: string
           enum: [human_naive, human_pivot, teleop_naive]

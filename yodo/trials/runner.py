@@ -70,7 +70,7 @@ class TrialsConfig:
     study_changes: list[str] = field(default_factory=list)
 
 
-STUDY_KINDS = ("paper", "strategy", "ablation", "disturbance")
+STUDY_KINDS = ("paper", "strategy", "ablation", "disturbance", "fault")
 
 
 def validate(cfg: TrialsConfig) -> None:
