@@ -93,6 +93,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "trials": ("yodo.bench.trials:run", "trials of a method in the cell, one core: wall s per trial (median, p90) and per phase"),
     "kpam": ("yodo.bench.kpam:run", "kPAM keypoint nets on cell scenes (mm, swapped ends, ms per frame) and the goal solver's ms"),
     "don": ("yodo.bench.don:run", "DON descriptor nets on cell scenes: matched keypoints' mm and px error, within 5 mm, ms per frame"),
+    "envs": ("yodo.bench.envs:run", "the task envs through the gym API: control steps/s per observation mode and controller, one core"),
     "planner": ("yodo.bench.planner:run", "joint-space RRT*-family plan time and success around a wall, collision-check us, IK ms"),
 }
 

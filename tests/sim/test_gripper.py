@@ -101,7 +101,8 @@ def test_the_state_observation_is_the_urdfs_13_joints_and_9_rates(make_env):
         obs, _ = state_env.reset(seed=0)
         agent = state_env.unwrapped.agent
         q = agent.arm_qpos()
-        action = np.concatenate([q, [0.01]]).astype(np.float32)
+        half = agent.spec.half_stroke_m
+        action = np.concatenate([q, [2 * 0.01 / half - 1]]).astype(np.float32)  # 10 mm, normalised
         dt = 1.0 / state_env.unwrapped.task.cell.control_hz
         obs, *_ = state_env.step(action)
         before = obs["agent"]["qpos"][0].numpy().astype(np.float64)

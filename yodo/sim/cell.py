@@ -8,7 +8,7 @@
   (the KUKA controller compensates its own weight; the payload's weight still loads the drives).
 - The compliance device is not commanded: spring-damper drives hold it at rest, so contact
   forces deflect the gripper as the paper's device does.
-- The fingers follow one opening command (``GripperOpeningController`` for the gym API, the same
+- The fingers follow one opening command (``yodo.sim.controllers`` for the gym API, the same
   drive targets as ``YodoTaskEnv.command``). Each finger is a soft spring to its
   target, not a force-saturated drive: commanded closed, a finger squeezes with
   ``gripper_stiffness`` x its opening, and the two forces only balance when the object sits
@@ -72,17 +72,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import sapien
 import torch
-from gymnasium import spaces
 from mani_skill.agents.base_agent import BaseAgent, Keyframe
-from mani_skill.agents.controllers import PDJointPosControllerConfig
-from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 from mani_skill.agents.registration import register_agent
-from mani_skill.utils import common
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
 from yodo.robot.cell_urdf import ARM_JOINTS, FLANGE_LINK, GripperSpec, cell_robot_urdf
 from yodo.sim import contact_groups
 from yodo.sim.camera import look_at
+from yodo.sim.controllers import cell_controllers
 from yodo.sim.gripper import Gripper
 from yodo.sim.physics import PhysicsConfig
 
@@ -139,39 +136,6 @@ def cell_physics(cfg: CellConfig) -> SimConfig:
             restitution=p.restitution))
 
 
-class GripperOpeningController(BaseController):
-    """Writes the opening to the fingers' drives (``yodo.sim.gripper``): they are joints of the
-    hand's own articulation, and ManiSkill's joint controllers drive only the agent's one."""
-
-    sets_target_qpos = False
-    sets_target_qvel = False
-
-    def _initialize_joints(self):
-        self.joints = []
-        self.active_joint_indices = torch.zeros(0, dtype=torch.long)
-
-    def _initialize_action_space(self):
-        self.single_action_space = spaces.Box(0.0, self.config.upper, shape=(1,),
-                                              dtype=np.float32)
-
-    def set_drive_property(self):
-        """The fingers' drives are set where they are built."""
-
-    def set_action(self, action):
-        action = self._preprocess_action(common.to_tensor(action))
-        self.config.gripper.set_opening_target(float(action[0, 0]))
-
-
-class GripperOpeningControllerConfig(ControllerConfig):
-    """The gym API's gripper command: one half-opening (m) for both fingers' drives."""
-
-    controller_cls = GripperOpeningController
-
-    def __init__(self, gripper: Gripper, upper: float):
-        super().__init__(joint_names=[])
-        self.gripper, self.upper = gripper, upper
-
-
 @register_agent(override=True)
 class YodoIIWAHandE(BaseAgent):
     uid = AGENT_UID
@@ -203,15 +167,24 @@ class YodoIIWAHandE(BaseAgent):
 
     @property
     def _controller_configs(self):
-        c = self.cell
-        if c.gripper_stiffness is None:
+        if self.cell.gripper_stiffness is None:
             raise ValueError("CellConfig.gripper_stiffness is unset: the task env sets it "
                              "(YodoTaskEnv.gripper_stiffness) before it loads the agent")
-        arm = PDJointPosControllerConfig(list(ARM_JOINTS), None, None, c.arm_stiffness,
-                                         c.arm_damping, c.arm_force_limit,
-                                         normalize_action=False)
-        gripper = GripperOpeningControllerConfig(self.gripper, self.spec.half_stroke_m)
-        return dict(pd_joint_pos=dict(arm=arm, gripper=gripper))
+        return cell_controllers(self)
+
+    def set_action(self, action):
+        """ManiSkill's, for the one env on the CPU: the action checked and made numpy once,
+        each controller its slice (``yodo.sim.controllers``)."""
+        a = np.asarray(action, np.float64).reshape(-1)
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a}")
+        combined = self.controller
+        for uid, controller in combined.controllers.items():
+            start, end = combined.action_mapping[uid]
+            part = a[start:end]
+            if not getattr(controller, "takes_numpy", False):
+                part = torch.as_tensor(part[None], dtype=torch.float32)
+            controller.set_action(part)
 
     def place(self, arm_q, opening_half_m: float) -> None:
         """Set the arm's joints and put the gripper on the flange at rest (a reset)."""
@@ -221,8 +194,12 @@ class YodoIIWAHandE(BaseAgent):
         self.gripper.place(opening_half_m)
 
     # Plain-numpy views of the (single-env) state, for planners and success checks.
+    # The PhysX articulation's own arrays: ManiSkill's batched tensors cost more than the read.
     def arm_qpos(self) -> np.ndarray:
-        return self.robot.get_qpos()[0, :len(ARM_JOINTS)].cpu().numpy().astype(np.float64)
+        return np.asarray(self.robot._objs[0].get_qpos()[:len(ARM_JOINTS)], np.float64)
+
+    def arm_qvel(self) -> np.ndarray:
+        return np.asarray(self.robot._objs[0].get_qvel()[:len(ARM_JOINTS)], np.float64)
 
     def finger_qpos(self) -> np.ndarray:
         return self.gripper.finger_qpos()
@@ -240,8 +217,7 @@ class YodoIIWAHandE(BaseAgent):
         fingers' 9. The device's rates are left out: PhysX's velocity of the hand's root does
         not follow its motion on the D6 joint (TGS corrects the joint's pose without it), and
         the real device is passive, without sensors."""
-        arm = self.robot.get_qvel()[0, :len(ARM_JOINTS)].cpu().numpy().astype(np.float64)
-        qvel = np.concatenate([arm, self.gripper.finger_qvel()])
+        qvel = np.concatenate([self.arm_qvel(), self.gripper.finger_qvel()])
         return dict(qpos=torch.as_tensor(self.full_qpos()[None], dtype=torch.float32),
                     qvel=torch.as_tensor(qvel[None], dtype=torch.float32))
 

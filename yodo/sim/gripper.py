@@ -25,6 +25,7 @@ camera as the single articulation's 13 joints did.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -132,20 +133,25 @@ class Gripper:
         face = self._flange.entity_pose * _FLANGE_FACE
         rel = (face.inv() * self.body.entity_pose
                * sapien.Pose([0, 0, -self.spec.compliance_height_m]))
-        q = rel.q
-        rx, ry, _ = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_euler("XYZ")
+        # Intrinsic XYZ angles of R = Rx(rx) Ry(ry) Rz: R[0, 2] = sin ry, and rx from R's last
+        # column (scipy's as_euler cost a third of a gym step's observation).
+        R = rel.to_transformation_matrix()
+        rx = math.atan2(-R[1, 2], R[2, 2])
+        ry = math.asin(max(-1.0, min(1.0, float(R[0, 2]))))
         return np.array([rel.p[0], rel.p[1], rx, ry], np.float64)
 
     def finger_qvel(self) -> np.ndarray:
         return np.asarray(self.hand.qvel, np.float64)
+
+    def tcp_pose(self) -> sapien.Pose:
+        return self.body.entity_pose * sapien.Pose([0, 0, self.spec.tcp_z_m])
 
     def frame_pose(self, name: str) -> np.ndarray | None:
         """World pose (4x4) of the URDF frame ``name`` if it belongs to the gripper, else None."""
         if name == GRIPPER_LINK:
             return self.body.entity_pose.to_transformation_matrix()
         if name == TCP_LINK:
-            return (self.body.entity_pose
-                    * sapien.Pose([0, 0, self.spec.tcp_z_m])).to_transformation_matrix()
+            return self.tcp_pose().to_transformation_matrix()
         if name in FINGER_LINKS:
             return self.fingers[FINGER_LINKS.index(name)].entity_pose.to_transformation_matrix()
         return None

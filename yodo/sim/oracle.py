@@ -56,12 +56,14 @@ def _arm_model(spec: GripperSpec) -> ArmModel:
 
 
 class Oracle:
-    def __init__(self, env, cfg: OracleConfig | None = None):
+    def __init__(self, env, cfg: OracleConfig | None = None, command=None):
+        """command(q, opening_half_m): one control step (default ``env.command``; the gym API's
+        ``step`` through ``yodo.sim.tasks.evaluation``)."""
         self.env = env
         self.cfg = cfg or OracleConfig()
         self.spec = GripperSpec()
         self.arm = _arm_model(self.spec)
-        self.motion = ArmMotion(self.arm, env.command, 1.0 / env.task.cell.control_hz,
+        self.motion = ArmMotion(self.arm, command or env.command, 1.0 / env.task.cell.control_hz,
                                 q=env.agent.arm_qpos(), opening=self.spec.half_stroke_m,
                                 seed=self.cfg.seed, planner_budget_s=self.cfg.planner_budget_s)
         self._key_q = None  # the keypose's joints, once a goal is chosen

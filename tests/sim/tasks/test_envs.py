@@ -291,7 +291,7 @@ def test_step_then_command_writes_the_targets_again(make_env):
     opening = env.agent.spec.half_stroke_m
     env.command(q, opening)
     # The gym API's controller writes its own targets: the elbow bent by 0.1 rad.
-    action = np.concatenate([q + np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0]), [opening]])
+    action = np.concatenate([q + np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0]), [1.0]])  # open
     env.step(action.astype(np.float32))
     elbow = env.agent.drive_joints[3]
     assert float(np.ravel(elbow.get_drive_target())[0]) == pytest.approx(q[3] + 0.1, abs=1e-6)

@@ -32,18 +32,21 @@ import numpy as np
 import sapien
 import torch
 import trimesh
+from gymnasium.utils import seeding
 from scipy.spatial.transform import Rotation
 from mani_skill.envs.sapien_env import BaseEnv
 
 from yodo.errors import ArtifactError, YodoError
 from yodo.io import read_json
 from yodo.observation import Observation
+from yodo.perception.cloud import invert
 from yodo.planning.motion import pose
 from yodo.robot.cell_urdf import ARM_JOINTS, FINGER_LINKS, cell_robot_urdf
 from yodo.sim.actors import build_actor, hull_vertices
 from yodo.sim.camera import CameraConfig, sapien_pose_matrix
 from yodo.sim.cell import (AGENT_UID, HOME_QPOS, CellConfig, YodoIIWAHandE, add_static_box,
                            add_table, cell_physics)
+from yodo.sim.tasks import observations, rewards
 
 COLLISION_CHECK_PERIOD_S = 0.1
 FAILURE_REASONS = ("dropped", "collision", "stuck_on_top", "tilted", "reversed",
@@ -119,7 +122,10 @@ class YodoTaskEnv(BaseEnv):
     """A ManiSkill3 env on the cell; subclasses set ``category`` and implement the task hooks."""
 
     SUPPORTED_ROBOTS = [AGENT_UID]
-    SUPPORTED_OBS_MODES = ("none", "state_dict")
+    SUPPORTED_OBS_MODES = observations.OBS_MODES
+    SUPPORTED_REWARD_MODES = ("sparse", "normalized_dense", "dense", "none")
+    # The ray-cast camera renders without a Vulkan device (yodo.sim.tasks.observations).
+    metadata = {"render_modes": ["rgb_array", "sensors"], "render_fps": 10}
     category: str = ""
     task_name: str = ""
     # Whether the fingers and the flat supports meet the object through its convex hull
@@ -148,6 +154,11 @@ class YodoTaskEnv(BaseEnv):
         kwargs.setdefault("sim_backend", "physx_cpu")
         kwargs.setdefault("render_backend", "none")
         super().__init__(*args, robot_uids=robot_uids, reconfiguration_freq=1, **kwargs)
+
+    def reset(self, seed=None, options=None):
+        if seed is not None:  # gymnasium's generator, which ManiSkill leaves unset (check_env reads it)
+            self._np_random, self._np_random_seed = seeding.np_random(int(np.ravel(seed)[0]))
+        return super().reset(seed=seed, options=options)
 
     # ManiSkill hooks -------------------------------------------------------------------------
     @property
@@ -231,9 +242,52 @@ class YodoTaskEnv(BaseEnv):
         success, reason = self.verdict()
         return dict(success=torch.tensor([success]), failure_reason=reason)
 
+    # The gym API for policies from outside (yodo.sim.tasks.observations, .rewards) -----------
+    def get_obs(self, info: dict | None = None, unflattened: bool = False):
+        if self._obs_mode in observations.CAMERA_MODES:
+            return observations.camera_observation(self, self._obs_mode)
+        return super().get_obs(info, unflattened)
+
+    def _get_obs_extra(self, info: dict) -> dict:
+        return observations.extra(self, privileged=self._obs_mode in observations.STATE_MODES)
+
+    def render_rgb_array(self, camera_name: str | None = None):
+        return observations.rgb_image(self)
+
+    def render_sensors(self):
+        return observations.rgb_image(self)
+
+    def render_all(self):
+        return observations.rgb_image(self)
+
+    def compute_dense_reward(self, obs, action, info: dict):
+        return torch.tensor([rewards.dense_reward(self.reward_terms(), bool(info["success"][0]))])
+
+    def compute_normalized_dense_reward(self, obs, action, info: dict):
+        return self.compute_dense_reward(obs, action, info) / rewards.MAX_REWARD
+
+    @ground_truth
+    def reward_terms(self) -> dict[str, float]:
+        """The dense reward's stages now (yodo.sim.tasks.rewards)."""
+        return rewards.stage_terms(
+            tcp_m=self.agent.link_pose("tcp")[:3, 3], world_T_object=self.object_pose,
+            world_T_receptacle=self.receptacle_pose, bounds_m=self.episode.instance["bounds_m"],
+            goal=self.reward_goal(), grasped=self.fingers_on_object() == 2)
+
+    @ground_truth
+    def privileged_state(self) -> dict:
+        """The state observation's ground truth: the object's and receptacle's poses
+        (sapien.Pose) and the task's parameters."""
+        return dict(object=self.object_actor.pose, receptacle=self.receptacle_actor.pose,
+                    task=self.task_state())
+
+    def task_state(self) -> dict[str, float]:
+        """The task's parameters for the privileged state (the clearance, the spring)."""
+        return {}
+
     # Task hooks: each task defines select_receptacle(instance, options) -> (entry, tolerance_mm),
-    # object_start_pose(xy, yaw) -> 4x4 and state_verdict() -> (success, failure_reason or "")
-    # of the object's pose alone.
+    # object_start_pose(xy, yaw) -> 4x4, state_verdict() -> (success, failure_reason or "")
+    # of the object's pose alone, and reward_goal() -> rewards.RewardGoal.
 
     @property
     def elapsed_s(self) -> float:
@@ -356,7 +410,7 @@ class YodoTaskEnv(BaseEnv):
 
     @ground_truth
     def object_in_receptacle_frame(self) -> np.ndarray:
-        return np.linalg.inv(self.receptacle_pose) @ self.object_pose
+        return invert(self.receptacle_pose) @ self.object_pose
 
     def observe(self) -> Observation:
         """A camera frame of the cell and the robot's joint state (what a policy may see).
@@ -430,14 +484,21 @@ class YodoTaskEnv(BaseEnv):
         return camera, robot
 
     def gripper_touches_object(self) -> bool:
+        return self.fingers_on_object(first=True) > 0
+
+    def fingers_on_object(self, *, first: bool = False) -> int:
+        """How many fingers press on the object (first: stop at the first)."""
         fingers = set(self.agent.gripper.fingers)
         body = self.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+        touching = set()
         for contact in self._scene.physx_system.get_contacts():
             bodies = {contact.bodies[0], contact.bodies[1]}
             if body in bodies and bodies & fingers:
                 if any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
-                    return True
-        return False
+                    touching |= bodies & fingers
+                    if first:
+                        break
+        return len(touching)
 
     @ground_truth
     def planning_obstacles(self) -> list[dict]:

@@ -24,6 +24,7 @@ from yodo.sim.camera import sapien_pose_matrix
 from yodo.sim.tasks.base import YodoTaskEnv, ground_truth, to_sapien_pose
 from yodo.sim.tasks.battery_standing import on_its_side
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+from yodo.sim.tasks.rewards import RewardGoal
 
 MM = 1e-3
 MIN_COMPRESSION_M = 2e-3
@@ -186,3 +187,17 @@ class BatteryAssemblyEnv(YodoTaskEnv):
         return battery_assembly_verdict(self.object_in_receptacle_frame(),
                                         self.episode.instance, self.episode.receptacle,
                                         self.spring_state(), self.object_hull_points())
+
+    def reward_goal(self) -> RewardGoal:
+        """Lying in the tray on its floor, negative end on the spring at its seated length."""
+        tray, s = self.episode.receptacle["params"], self.spring
+        r, length = self.episode.instance["extents_m"][0] / 2, self.episode.instance["extents_m"][2]
+        x = s["anchor_m"][0] + s["seated_length_m"] + length / 2
+        centre = np.array([x, 0.0, tray["floor_thickness_mm"] * MM + r])
+        return RewardGoal(centre, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]),
+                          symmetric=False)
+
+    def task_state(self) -> dict[str, float]:
+        """The spring's compression along its axis and its free end's sideways offset."""
+        state = self.spring_state()
+        return dict(spring_compression_m=state["compression_m"], spring_lateral_m=state["lateral_m"])

@@ -13,6 +13,7 @@ import numpy as np
 from mani_skill.utils.registration import register_env
 
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
+from yodo.sim.tasks.rewards import RewardGoal
 from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
 
 MM = 1e-3
@@ -60,3 +61,10 @@ class BatteryStandingEnv(YodoTaskEnv):
     def state_verdict(self) -> tuple[bool, str]:
         return battery_standing_verdict(self.object_in_receptacle_frame(),
                                         self.episode.instance, self.episode.receptacle)
+
+    def reward_goal(self) -> RewardGoal:
+        """Upright on the platform's top, negative end down."""
+        top = self.episode.receptacle["params"]["height_mm"] * MM
+        z = np.array([0.0, 0.0, 1.0])
+        return RewardGoal(np.array([0.0, 0.0, top + self.episode.instance["extents_m"][2] / 2]),
+                          z, z, symmetric=False)

@@ -11,6 +11,8 @@ it does not count.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import sapien
 from mani_skill.utils.registration import register_env
@@ -18,7 +20,8 @@ from mani_skill.utils.registration import register_env
 from yodo.errors import YodoError
 from yodo.sim import contact_groups
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
-from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+from yodo.sim.tasks.rewards import RewardGoal
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, box_corners
 
 MM = 1e-3
 PASSED_DEPTH_M = 3e-3
@@ -31,25 +34,28 @@ def shaft_top_m(shaft: dict) -> float:
 
 
 def gear_verdict(shaft_T_gear: np.ndarray, gear: dict, shaft: dict) -> tuple[bool, str]:
-    """Success and failure reason of a gear pose in its shaft's frame (z up the shaft)."""
+    """Success and failure reason of a gear pose in its shaft's frame (z up the shaft).
+
+    In scalars where it can be: the gym API checks it at every control step."""
+    T = np.asarray(shaft_T_gear, np.float64)
+    R, t = T[:3, :3], T[:3, 3]
     top = shaft_top_m(shaft)
     bore_r = gear["params"]["bore_diameter_mm"] / 2 * MM
-    tilt = axis_angle_deg(shaft_T_gear[:3, 2], [0, 0, 1], unsigned=True)
-    lowest = float(corners_in(shaft_T_gear, gear["bounds_m"])[:, 2].min())
-    lo_z, hi_z = np.asarray(gear["bounds_m"])[:, 2]
-    bore_ends = shaft_T_gear[:3, :3] @ np.array([[0, 0, lo_z], [0, 0, hi_z]]).T
-    bore_bottom = float((bore_ends[2] + shaft_T_gear[2, 3]).min())
+    tilt = math.degrees(math.acos(min(1.0, abs(float(R[2, 2])))))  # gear axis to shaft axis
+    bounds = np.asarray(gear["bounds_m"], np.float64)
+    lowest = float((box_corners(bounds) @ R[2]).min() + t[2])
+    lo_z, hi_z = float(bounds[0, 2]), float(bounds[1, 2])
+    bore_bottom = min(R[2, 2] * lo_z, R[2, 2] * hi_z) + t[2]  # the lower end of the bore's axis
     # Where the shaft axis pierces the gear's mid-plane, in the gear's frame: inside the bore?
-    gear_T_shaft = np.linalg.inv(shaft_T_gear)
-    mid = np.mean(np.asarray(gear["bounds_m"])[:, 2])
-    o, d = gear_T_shaft[:3, 3], gear_T_shaft[:3, 2]
-    axis_offset = np.inf if abs(d[2]) < 1e-6 else float(np.linalg.norm((o + d * (mid - o[2]) / d[2])[:2]))
+    mid = (lo_z + hi_z) / 2
+    o, d = -R.T @ t, R[2]  # the shaft's origin and axis in the gear's frame
+    axis_offset = np.inf if abs(d[2]) < 1e-6 else math.hypot(*(o + d * (mid - o[2]) / d[2])[:2])
     threaded = axis_offset < bore_r
     if threaded and tilt <= TILT_LIMIT_DEG and bore_bottom <= top - PASSED_DEPTH_M:
         return True, ""
     if lowest < shaft["params"]["base_height_mm"] * MM and not threaded:
         return False, "dropped"
-    if bore_bottom > top - PASSED_DEPTH_M and np.linalg.norm(shaft_T_gear[:2, 3]) < 0.03:
+    if bore_bottom > top - PASSED_DEPTH_M and math.hypot(t[0], t[1]) < 0.03:
         return False, "stuck_on_top"
     if tilt > TILT_LIMIT_DEG:
         return False, "tilted"
@@ -104,3 +110,14 @@ class GearInsertionEnv(YodoTaskEnv):
     def state_verdict(self) -> tuple[bool, str]:
         return gear_verdict(self.object_in_receptacle_frame(), self.episode.instance,
                             self.episode.receptacle)
+
+    def reward_goal(self) -> RewardGoal:
+        """Down the shaft onto its base, either face down."""
+        lo, hi = np.asarray(self.episode.instance["bounds_m"])[:, 2]
+        base = self.episode.receptacle["params"]["base_height_mm"] * MM
+        z = np.array([0.0, 0.0, 1.0])
+        return RewardGoal(np.array([0.0, 0.0, base + (hi - lo) / 2]), z, z, symmetric=True)
+
+    def task_state(self) -> dict[str, float]:
+        """The shaft's diametral clearance (the nominal one's real value)."""
+        return dict(clearance_mm=float(self.episode.receptacle["clearance_mm"]))

@@ -1,0 +1,75 @@
+"""Staged dense rewards of the three tasks, in the style of ManiSkill's ``PegInsertionSide``.
+
+Five stages, each worth up to 1, on the object's box centre ``c`` and its axis (a task's
+``RewardGoal``: where the centre ends in the receptacle frame, which object axis must point
+along which receptacle axis, and whether the object is flip-symmetric about it):
+
+- reach: 1 - tanh(10 |tcp - c|);
+- grasp: 1 while both fingers touch the object;
+- lift: while grasped, the object's clearance over the table (its box's lowest corner), up
+  to ``LIFT_M``;
+- align: while grasped, axis agreement (1 at 0 degrees, 0 at 90) times
+  1 - tanh(5 d), d the centre's distance to the keypose above the goal (``KEYPOSE_M``, the
+  paper's 5 cm) or to the goal, whichever is nearer;
+- insert: 1 - |c - goal| / ``KEYPOSE_M`` once the object is engaged: within ``ENGAGED_M``
+  (a little past the keypose) of its goal with its axis within ``ENGAGED_DEG``.
+
+An engaged object earns reach, grasp and lift in full whether or not it is held, so letting go
+of an inserted object loses nothing. Success is the maximum, ``MAX_REWARD`` (5);
+``normalized_dense`` divides by it. Every term is ground truth: the reward is the harness's,
+as ManiSkill's are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from yodo.sim.tasks.checks import axis_angle_deg, corners_in
+
+MAX_REWARD = 5.0
+LIFT_M = 0.02
+KEYPOSE_M = 0.05
+ENGAGED_M = 0.06
+ENGAGED_DEG = 20.0
+
+
+@dataclass(frozen=True)
+class RewardGoal:
+    centre_m: np.ndarray  # (3,) the object's box centre at the goal, receptacle frame
+    object_axis: np.ndarray  # (3,) in the object's frame
+    goal_axis: np.ndarray  # (3,) in the receptacle frame
+    symmetric: bool  # the object is flip-symmetric about the axis (a gear)
+
+
+def box_centre(bounds_m) -> np.ndarray:
+    return np.mean(np.asarray(bounds_m, np.float64), axis=0)
+
+
+def stage_terms(*, tcp_m, world_T_object, world_T_receptacle, bounds_m, goal: RewardGoal,
+                grasped: bool) -> dict[str, float]:
+    """Each stage's reward in [0, 1] (module docstring), and whether the object is engaged."""
+    c = world_T_object[:3, :3] @ box_centre(bounds_m) + world_T_object[:3, 3]
+    R = world_T_receptacle
+    c_goal = R[:3, :3] @ goal.centre_m + R[:3, 3]
+    c_key = c_goal + np.array([0.0, 0.0, KEYPOSE_M])
+    angle = axis_angle_deg(world_T_object[:3, :3] @ goal.object_axis, R[:3, :3] @ goal.goal_axis,
+                           unsigned=goal.symmetric)
+    d_goal = float(np.linalg.norm(c - c_goal))
+    engaged = d_goal < ENGAGED_M and angle < ENGAGED_DEG
+    held = grasped or engaged
+    axis_score = max(0.0, 1.0 - angle / 90.0)
+    near = min(float(np.linalg.norm(c - c_key)), d_goal)
+    clearance = float(corners_in(world_T_object, bounds_m)[:, 2].min())  # the table top is z = 0
+    return dict(
+        reach=1.0 if engaged else 1.0 - float(np.tanh(10.0 * np.linalg.norm(np.asarray(tcp_m) - c))),
+        grasp=1.0 if held else 0.0,
+        lift=1.0 if engaged else float(grasped) * float(np.clip(clearance / LIFT_M, 0.0, 1.0)),
+        align=float(held) * axis_score * (1.0 - float(np.tanh(5.0 * near))),
+        insert=float(engaged) * max(0.0, 1.0 - d_goal / KEYPOSE_M),
+    )
+
+
+def dense_reward(terms: dict[str, float], success: bool) -> float:
+    return MAX_REWARD if success else float(sum(terms.values()))
