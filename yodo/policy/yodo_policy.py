@@ -48,7 +48,7 @@ from yodo.policy.observe import ObserveConfig
 from yodo.policy.reprojection import DemoTrajectory
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle, obstacles_from
-from yodo.robot.kinematics import ArmModel, IKConfig
+from yodo.robot.kinematics import IKConfig, shared_arm_model
 
 PHASES = ("perception", "grasp", "planning", "catbc")
 
@@ -122,11 +122,6 @@ class Models:
 
 
 @functools.lru_cache(maxsize=2)
-def _arm_model(spec: GripperSpec) -> ArmModel:
-    return ArmModel(spec)
-
-
-@functools.lru_cache(maxsize=2)
 def _masker(spec: GripperSpec) -> RobotMasker:
     return RobotMasker(spec)
 
@@ -138,7 +133,7 @@ class YodoPolicy:
         self.cell, self.models, self.task = cell, models, task
         self.cfg = cfg or YodoPolicyConfig()
         self.spec = GripperSpec()
-        self.arm = _arm_model(self.spec)
+        self.arm = shared_arm_model(self.spec)
         self.masker = _masker(self.spec)
         self.motion = None
         self.look: FirstLook | None = None

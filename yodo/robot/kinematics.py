@@ -20,6 +20,7 @@ linear velocity of the frame's origin and the angular velocity, both in world ax
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -360,3 +361,11 @@ class ArmModel(RobotModel):
         frame_M_target = pin.updateFramePlacement(model, data, fid).actInv(target)
         return (q, float(np.linalg.norm(frame_M_target.translation)),
                 float(np.linalg.norm(pin.log3(frame_M_target.rotation))), step)
+
+
+@functools.lru_cache(maxsize=4)
+def shared_arm_model(spec: GripperSpec | None = None) -> ArmModel:
+    """One kinematic model per gripper, shared by every episode's policy, oracle and gym
+    controller: loading the URDF and hulling the links for the collision checker cost more
+    than planning an episode's motions."""
+    return ArmModel(spec or GripperSpec())

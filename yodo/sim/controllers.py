@@ -7,10 +7,14 @@ end effector), each with the gripper: one opening for both fingers. The delta co
 actions and every gripper action are normalised to [-1, 1] (ManiSkill's ``normalize_action``);
 gripper -1 is closed, +1 fully open.
 
-The EE controller solves for the flange, the arm articulation's last link (the hand is an
-articulation of its own on the compliance device, ``yodo.sim.gripper``): it takes the TCP as
-the flange's fixed offset with the device at rest, so a deflected device moves the real TCP
-off the commanded one by the deflection, as on the real cell.
+The EE controller reads the TCP from the flange, the arm articulation's last link (the hand is
+an articulation of its own on the compliance device, ``yodo.sim.gripper``), as the flange's
+fixed offset with the device at rest, the TCP of the project's kinematics: a deflected device
+moves the real TCP off the commanded one by the deflection, as on the real cell.
+
+The joint controllers and the gripper take the action as numpy and write the PhysX joints
+directly (``YodoIIWAHandE.set_action``): ManiSkill's batched torch path cost 1.3 ms a control
+step, twice the physics of the cell (docs/gym_envs.md).
 """
 
 from __future__ import annotations
@@ -27,18 +31,24 @@ from mani_skill.utils import gym_utils
 from mani_skill.utils.structs import Pose
 
 from yodo.robot.cell_urdf import ARM_JOINTS, FLANGE_LINK, FLANGE_OFFSET_M, GripperSpec
+from yodo.robot.kinematics import IKConfig, shared_arm_model
 
 CONTROL_MODES = ("pd_joint_pos", "pd_joint_delta_pos", "pd_ee_delta_pose")
 JOINT_DELTA_RAD = 0.1
 EE_DELTA_M = 0.1
 EE_DELTA_RAD = 0.1
+EE_IK_ITERATIONS = 20  # a step of at most 0.1 m and 0.1 rad converges in a few
+
+
+def write_targets(physx_joints, q) -> None:
+    for joint, target in zip(physx_joints, np.asarray(q, np.float64).tolist()):
+        joint.set_drive_target(target)
 
 
 class CellJointPosController(PDJointPosController):
     """ManiSkill's PD joint-position controller (absolute or delta) for the one env on the CPU:
     the same targets, computed in numpy and written to the PhysX joints as
-    ``YodoTaskEnv.command`` writes them. ManiSkill's batched torch path cost 1.3 ms a control
-    step, twice the physics of the cell."""
+    ``YodoTaskEnv.command`` writes them."""
 
     def _initialize_joints(self):
         super()._initialize_joints()
@@ -59,8 +69,7 @@ class CellJointPosController(PDJointPosController):
             a = 0.5 * (self._high + self._low) + 0.5 * (self._high - self._low) * np.clip(a, -1.0, 1.0)
         if self.config.use_delta:
             a = self._physx_articulation.get_qpos()[self._qpos_index] + a
-        for joint, target in zip(self._physx_joints, a.tolist()):
-            joint.set_drive_target(target)
+        write_targets(self._physx_joints, a)
         self.target_q = a
 
     # set_action takes the env's action as numpy (YodoIIWAHandE.set_action): ManiSkill's
@@ -117,18 +126,21 @@ def flange_T_tcp(spec: GripperSpec) -> np.ndarray:
 
 
 class PDTcpDeltaPoseController(PDEEPoseController):
-    """ManiSkill's PD EE delta-pose controller about the TCP: the current pose and the target
-    are the TCP's, the inverse kinematics is solved for the flange."""
-
-    @property
-    def target_q(self) -> np.ndarray:
-        return self._target_qpos[0].cpu().numpy().astype(np.float64)
+    """ManiSkill's PD EE delta-pose controller about the TCP: ManiSkill's action scaling and
+    target pose, the TCP's, solved by the project's damped least squares (``ArmModel.ik`` on
+    the TCP frame, seeded at the measured joints, the best joints where it does not converge).
+    ManiSkill's CPU IK ran 100 pinocchio iterations a step: 38 steps/s."""
 
     def _initialize_joints(self):
         super()._initialize_joints()
         T = flange_T_tcp(self.config.spec)
         self._flange_T_tcp = Pose.create(sapien.Pose(T), device=self.device)
-        self._tcp_T_flange = Pose.create(sapien.Pose(np.linalg.inv(T)), device=self.device)
+        self._arm = shared_arm_model(self.config.spec)
+        self._ik = IKConfig(restarts=0, max_iterations=EE_IK_ITERATIONS)
+        self._physx_joints = [j._objs[0] for j in self.joints]
+        self._physx_articulation = self.articulation._objs[0]
+        self._qpos_index = self.active_joint_indices.cpu().numpy()
+        self.target_q = None
 
     @property
     def ee_pose(self):
@@ -143,9 +155,13 @@ class PDTcpDeltaPoseController(PDEEPoseController):
         rot = rot / torch.clamp(torch.linalg.norm(rot, dim=1, keepdim=True), min=1.0)
         return torch.hstack([pos, rot * self.config.rot_upper])
 
-    def compute_target_pose(self, prev_ee_pose_at_base, action):
-        """The flange pose that puts the TCP at the commanded target."""
-        return super().compute_target_pose(prev_ee_pose_at_base, action) * self._tcp_T_flange
+    def set_action(self, action):
+        action = self._preprocess_action(action)
+        target = self.compute_target_pose(self.ee_pose_at_base, action)
+        world_T_tcp = target.to_transformation_matrix()[0].cpu().numpy().astype(np.float64)
+        q = self._physx_articulation.get_qpos()[self._qpos_index].astype(np.float64)
+        self.target_q = self._arm.ik(world_T_tcp, q_seed=q, config=self._ik).q
+        write_targets(self._physx_joints, self.target_q)
 
 
 class PDTcpDeltaPoseControllerConfig(PDEEPoseControllerConfig):

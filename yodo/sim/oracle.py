@@ -22,7 +22,7 @@ from yodo.planning.motion import ArmMotion, MotionFailure, pose, rot
 from yodo.policy.grasp import grasp_poses
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, obstacles_from
-from yodo.robot.kinematics import ArmModel, IKConfig
+from yodo.robot.kinematics import IKConfig, shared_arm_model
 from yodo.sim.tasks.checks import box_corners
 
 MM = 1e-3
@@ -48,13 +48,6 @@ LIMIT_ROOM_RAD = 0.15
 KEY_RESTARTS = 6
 
 
-@functools.lru_cache(maxsize=4)
-def _arm_model(spec: GripperSpec) -> ArmModel:
-    """One kinematic model per gripper, shared by every episode's oracle: loading the URDF and
-    hulling the links for the collision checker cost more than planning an episode's motions."""
-    return ArmModel(spec)
-
-
 class Oracle:
     def __init__(self, env, cfg: OracleConfig | None = None, command=None):
         """command(q, opening_half_m): one control step (default ``env.command``; the gym API's
@@ -62,7 +55,7 @@ class Oracle:
         self.env = env
         self.cfg = cfg or OracleConfig()
         self.spec = GripperSpec()
-        self.arm = _arm_model(self.spec)
+        self.arm = shared_arm_model(self.spec)
         self.motion = ArmMotion(self.arm, command or env.command, 1.0 / env.task.cell.control_hz,
                                 q=env.agent.arm_qpos(), opening=self.spec.half_stroke_m,
                                 seed=self.cfg.seed, planner_budget_s=self.cfg.planner_budget_s)

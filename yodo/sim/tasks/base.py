@@ -201,6 +201,7 @@ class YodoTaskEnv(BaseEnv):
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
         self._receptacle_hulls = None
+        self._object_hull = None
         self._load_task_extras(scene)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -261,7 +262,9 @@ class YodoTaskEnv(BaseEnv):
         return observations.rgb_image(self)
 
     def compute_dense_reward(self, obs, action, info: dict):
-        return torch.tensor([rewards.dense_reward(self.reward_terms(), bool(info["success"][0]))])
+        if bool(info["success"][0]):
+            return torch.tensor([rewards.MAX_REWARD])
+        return torch.tensor([rewards.dense_reward(self.reward_terms(), False)])
 
     def compute_normalized_dense_reward(self, obs, action, info: dict):
         return self.compute_dense_reward(obs, action, info) / rewards.MAX_REWARD
@@ -522,8 +525,11 @@ class YodoTaskEnv(BaseEnv):
 
     @ground_truth
     def object_hull_points(self) -> np.ndarray:
-        """Vertices of the object's collision hull in its own frame (for exact extents)."""
-        return hull_vertices(self._root, self.episode.instance)
+        """Vertices of the object's collision hull in its own frame (for exact extents); read
+        once an episode (the battery check asks at every gym step)."""
+        if self._object_hull is None:
+            self._object_hull = hull_vertices(self._root, self.episode.instance)
+        return self._object_hull
 
     @ground_truth
     def object_mesh(self) -> trimesh.Trimesh:

@@ -20,6 +20,7 @@ import numpy as np
 import sapien
 from mani_skill.utils.registration import register_env
 
+from yodo.perception.cloud import invert
 from yodo.sim.camera import sapien_pose_matrix
 from yodo.sim.tasks.base import YodoTaskEnv, ground_truth, to_sapien_pose
 from yodo.sim.tasks.battery_standing import on_its_side
@@ -180,7 +181,7 @@ class BatteryAssemblyEnv(YodoTaskEnv):
 
     @ground_truth
     def spring_state(self) -> dict:
-        tray_T_plate = np.linalg.inv(self.receptacle_pose) @ sapien_pose_matrix(self.spring_plate)
+        tray_T_plate = invert(self.receptacle_pose) @ sapien_pose_matrix(self.spring_plate)
         return spring_state(tray_T_plate, self.spring)
 
     def state_verdict(self) -> tuple[bool, str]:

@@ -22,11 +22,12 @@ as ManiSkill's are.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from yodo.sim.tasks.checks import axis_angle_deg, corners_in
+from yodo.sim.tasks.checks import corners_in
 
 MAX_REWARD = 5.0
 LIFT_M = 0.02
@@ -38,8 +39,8 @@ ENGAGED_DEG = 20.0
 @dataclass(frozen=True)
 class RewardGoal:
     centre_m: np.ndarray  # (3,) the object's box centre at the goal, receptacle frame
-    object_axis: np.ndarray  # (3,) in the object's frame
-    goal_axis: np.ndarray  # (3,) in the receptacle frame
+    object_axis: np.ndarray  # (3,) unit, in the object's frame
+    goal_axis: np.ndarray  # (3,) unit, in the receptacle frame
     symmetric: bool  # the object is flip-symmetric about the axis (a gear)
 
 
@@ -49,24 +50,23 @@ def box_centre(bounds_m) -> np.ndarray:
 
 def stage_terms(*, tcp_m, world_T_object, world_T_receptacle, bounds_m, goal: RewardGoal,
                 grasped: bool) -> dict[str, float]:
-    """Each stage's reward in [0, 1] (module docstring), and whether the object is engaged."""
-    c = world_T_object[:3, :3] @ box_centre(bounds_m) + world_T_object[:3, 3]
-    R = world_T_receptacle
-    c_goal = R[:3, :3] @ goal.centre_m + R[:3, 3]
-    c_key = c_goal + np.array([0.0, 0.0, KEYPOSE_M])
-    angle = axis_angle_deg(world_T_object[:3, :3] @ goal.object_axis, R[:3, :3] @ goal.goal_axis,
-                           unsigned=goal.symmetric)
-    d_goal = float(np.linalg.norm(c - c_goal))
+    """Each stage's reward in [0, 1] (module docstring)."""
+    R_obj, R = world_T_object[:3, :3], world_T_receptacle[:3, :3]
+    c = R_obj @ box_centre(bounds_m) + world_T_object[:3, 3]
+    c_goal = R @ goal.centre_m + world_T_receptacle[:3, 3]
+    cos = float((R_obj @ goal.object_axis) @ (R @ goal.goal_axis))  # unit axes
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, abs(cos) if goal.symmetric else cos))))
+    d_goal = math.dist(c, c_goal)
     engaged = d_goal < ENGAGED_M and angle < ENGAGED_DEG
     held = grasped or engaged
     axis_score = max(0.0, 1.0 - angle / 90.0)
-    near = min(float(np.linalg.norm(c - c_key)), d_goal)
+    near = min(math.dist(c, c_goal + (0.0, 0.0, KEYPOSE_M)), d_goal)
     clearance = float(corners_in(world_T_object, bounds_m)[:, 2].min())  # the table top is z = 0
     return dict(
-        reach=1.0 if engaged else 1.0 - float(np.tanh(10.0 * np.linalg.norm(np.asarray(tcp_m) - c))),
+        reach=1.0 if engaged else 1.0 - math.tanh(10.0 * math.dist(tcp_m, c)),
         grasp=1.0 if held else 0.0,
-        lift=1.0 if engaged else float(grasped) * float(np.clip(clearance / LIFT_M, 0.0, 1.0)),
-        align=float(held) * axis_score * (1.0 - float(np.tanh(5.0 * near))),
+        lift=1.0 if engaged else float(grasped) * min(1.0, max(0.0, clearance / LIFT_M)),
+        align=float(held) * axis_score * (1.0 - math.tanh(5.0 * near)),
         insert=float(engaged) * max(0.0, 1.0 - d_goal / KEYPOSE_M),
     )
 
