@@ -193,3 +193,15 @@ def test_evaluate_runs_a_policy_over_instances(gym_env):
                      instances=["gear3"], episodes_per_instance=2)
     assert list(table["seed"]) == [0, 1] and list(table["steps"]) == [5, 5]
     assert not table["success_once"].any() and not table["success_at_end"].any()
+
+
+def test_held_needs_the_fingers_stopped_short_and_the_tcp_inside_the_object():
+    from yodo.sim.tasks.rewards import held
+
+    bounds = [[-0.01, -0.01, 0.0], [0.01, 0.01, 0.06]]  # a cell standing on its end
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.0, 0.0]
+    assert held([0.5, 0.0, 0.03], T, bounds, [0.009, 0.009], 0.0)  # closed on it
+    assert not held([0.5, 0.0, 0.03], T, bounds, [0.0005, 0.0005], 0.0)  # closed on nothing
+    assert not held([0.5, 0.0, 0.03], T, bounds, [0.025, 0.025], 0.025)  # open around it
+    assert not held([0.5, 0.05, 0.03], T, bounds, [0.009, 0.009], 0.0)  # beside it

@@ -202,6 +202,7 @@ class YodoTaskEnv(BaseEnv):
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
         self._receptacle_hulls = None
         self._object_hull = None
+        self._reward_goal = None
         self._load_task_extras(scene)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -262,20 +263,29 @@ class YodoTaskEnv(BaseEnv):
         return observations.rgb_image(self)
 
     def compute_dense_reward(self, obs, action, info: dict):
-        if bool(info["success"][0]):
-            return torch.tensor([rewards.MAX_REWARD])
-        return torch.tensor([rewards.dense_reward(self.reward_terms(), False)])
+        return torch.tensor([self._dense_reward(info)])
 
     def compute_normalized_dense_reward(self, obs, action, info: dict):
-        return self.compute_dense_reward(obs, action, info) / rewards.MAX_REWARD
+        return torch.tensor([self._dense_reward(info) / rewards.MAX_REWARD])
+
+    def _dense_reward(self, info: dict) -> float:
+        if bool(info["success"][0]):
+            return rewards.MAX_REWARD
+        return rewards.dense_reward(self.reward_terms(), False)
 
     @ground_truth
     def reward_terms(self) -> dict[str, float]:
         """The dense reward's stages now (yodo.sim.tasks.rewards)."""
+        if self._reward_goal is None:
+            self._reward_goal = self.reward_goal()
+        tcp = self.agent.link_pose("tcp")[:3, 3]
+        world_T_object = self.object_pose
+        bounds = self.episode.instance["bounds_m"]
         return rewards.stage_terms(
-            tcp_m=self.agent.link_pose("tcp")[:3, 3], world_T_object=self.object_pose,
-            world_T_receptacle=self.receptacle_pose, bounds_m=self.episode.instance["bounds_m"],
-            goal=self.reward_goal(), grasped=self.fingers_on_object() == 2)
+            tcp_m=tcp, world_T_object=world_T_object, world_T_receptacle=self.receptacle_pose,
+            bounds_m=bounds, goal=self._reward_goal,
+            grasped=rewards.held(tcp, world_T_object, bounds, self.agent.finger_qpos(),
+                                 self.agent.gripper.opening_target))
 
     @ground_truth
     def privileged_state(self) -> dict:
@@ -487,21 +497,14 @@ class YodoTaskEnv(BaseEnv):
         return camera, robot
 
     def gripper_touches_object(self) -> bool:
-        return self.fingers_on_object(first=True) > 0
-
-    def fingers_on_object(self, *, first: bool = False) -> int:
-        """How many fingers press on the object (first: stop at the first)."""
         fingers = set(self.agent.gripper.fingers)
         body = self.object_actor.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
-        touching = set()
         for contact in self._scene.physx_system.get_contacts():
             bodies = {contact.bodies[0], contact.bodies[1]}
             if body in bodies and bodies & fingers:
                 if any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
-                    touching |= bodies & fingers
-                    if first:
-                        break
-        return len(touching)
+                    return True
+        return False
 
     @ground_truth
     def planning_obstacles(self) -> list[dict]:

@@ -9,12 +9,14 @@ stands it so).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from mani_skill.utils.registration import register_env
 
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
 from yodo.sim.tasks.rewards import RewardGoal
-from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, box_corners
 
 MM = 1e-3
 ON_TOP_TOLERANCE_M = 2e-3
@@ -29,12 +31,15 @@ def on_its_side(instance: dict, xy, yaw) -> np.ndarray:
 
 def battery_standing_verdict(platform_T_battery: np.ndarray, battery: dict,
                              platform: dict) -> tuple[bool, str]:
+    """In scalars where it can be: the gym API checks it at every control step."""
+    T = np.asarray(platform_T_battery, np.float64)
     top = platform["params"]["height_mm"] * MM
     radius = platform["params"]["diameter_mm"] / 2 * MM
-    tilt = axis_angle_deg(platform_T_battery[:3, 2], [0, 0, 1], unsigned=True)
-    lowest = float(corners_in(platform_T_battery, battery["bounds_m"])[:, 2].min())
-    centre = platform_T_battery[:3, :3] @ np.mean(battery["bounds_m"], axis=0) + platform_T_battery[:3, 3]
-    over = float(np.linalg.norm(centre[:2])) <= radius
+    tilt = math.degrees(math.acos(min(1.0, abs(float(T[2, 2])))))  # the cell's axis to vertical
+    bounds = np.asarray(battery["bounds_m"], np.float64)
+    lowest = float((box_corners(bounds) @ T[2, :3]).min() + T[2, 3])
+    centre = T[:3, :3] @ ((bounds[0] + bounds[1]) / 2) + T[:3, 3]
+    over = math.hypot(centre[0], centre[1]) <= radius
     if lowest < top - 5e-3:
         return False, "dropped"
     if tilt > TILT_LIMIT_DEG:

@@ -5,7 +5,8 @@ Five stages, each worth up to 1, on the object's box centre ``c`` and its axis (
 along which receptacle axis, and whether the object is flip-symmetric about it):
 
 - reach: 1 - tanh(10 |tcp - c|);
-- grasp: 1 while both fingers touch the object;
+- grasp: 1 while the gripper holds the object (``held``: both fingers stopped short of their
+  target with the TCP inside the object's box);
 - lift: while grasped, the object's clearance over the table (its box's lowest corner), up
   to ``LIFT_M``;
 - align: while grasped, axis agreement (1 at 0 degrees, 0 at 90) times
@@ -34,6 +35,8 @@ LIFT_M = 0.02
 KEYPOSE_M = 0.05
 ENGAGED_M = 0.06
 ENGAGED_DEG = 20.0
+HELD_GAP_M = 1e-3
+HELD_MARGIN_M = 5e-3
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,19 @@ class RewardGoal:
     object_axis: np.ndarray  # (3,) unit, in the object's frame
     goal_axis: np.ndarray  # (3,) unit, in the receptacle frame
     symmetric: bool  # the object is flip-symmetric about the axis (a gear)
+
+
+def held(tcp_m, world_T_object, bounds_m, finger_qpos, opening_target_m: float) -> bool:
+    """Whether the gripper holds the object: both fingers stopped at least ``HELD_GAP_M`` short
+    of their target, with the TCP (between the pads) inside the object's box grown by
+    ``HELD_MARGIN_M``. Geometry, not contacts: scanning PhysX's contacts cost as much as the
+    physics of a step (docs/gym_envs.md)."""
+    if min(finger_qpos) < opening_target_m + HELD_GAP_M:
+        return False
+    R, t = world_T_object[:3, :3], world_T_object[:3, 3]
+    p = R.T @ (np.asarray(tcp_m, np.float64) - t)  # the TCP in the object's frame
+    lo, hi = np.asarray(bounds_m, np.float64)
+    return bool(np.all(p >= lo - HELD_MARGIN_M) and np.all(p <= hi + HELD_MARGIN_M))
 
 
 def box_centre(bounds_m) -> np.ndarray:
