@@ -30,7 +30,7 @@ from mani_skill.agents.controllers.pd_joint_pos import PDJointPosController
 from mani_skill.utils import gym_utils
 from mani_skill.utils.structs import Pose
 
-from yodo.robot.cell_urdf import ARM_JOINTS, FLANGE_LINK, FLANGE_OFFSET_M, GripperSpec
+from yodo.robot.cell_urdf import ARM_JOINTS, FLANGE_LINK, GripperSpec
 from yodo.robot.kinematics import IKConfig, shared_arm_model
 
 CONTROL_MODES = ("pd_joint_pos", "pd_joint_delta_pos", "pd_ee_delta_pose")
@@ -45,6 +45,13 @@ def write_targets(physx_joints, q) -> None:
         joint.set_drive_target(target)
 
 
+def attach_physx(controller) -> None:
+    """The PhysX joints and articulation under a ManiSkill controller's (single-env) structs."""
+    controller._physx_joints = [j._objs[0] for j in controller.joints]
+    controller._physx_articulation = controller.articulation._objs[0]
+    controller._qpos_index = controller.active_joint_indices.cpu().numpy()
+
+
 class CellJointPosController(PDJointPosController):
     """ManiSkill's PD joint-position controller (absolute or delta) for the one env on the CPU:
     the same targets, computed in numpy and written to the PhysX joints as
@@ -52,9 +59,7 @@ class CellJointPosController(PDJointPosController):
 
     def _initialize_joints(self):
         super()._initialize_joints()
-        self._physx_joints = [j._objs[0] for j in self.joints]
-        self._physx_articulation = self.articulation._objs[0]
-        self._qpos_index = self.active_joint_indices.cpu().numpy()
+        attach_physx(self)
 
     def _initialize_action_space(self):
         super()._initialize_action_space()
@@ -118,13 +123,6 @@ class GripperOpeningControllerConfig(ControllerConfig):
         self.gripper, self.upper = gripper, upper
 
 
-def flange_T_tcp(spec: GripperSpec) -> np.ndarray:
-    """The TCP in the flange's frame with the compliance device at rest (``cell_urdf``)."""
-    T = np.eye(4)
-    T[2, 3] = FLANGE_OFFSET_M + spec.flange_to_tcp_m
-    return T
-
-
 class PDTcpDeltaPoseController(PDEEPoseController):
     """ManiSkill's PD EE delta-pose controller about the TCP: ManiSkill's action scaling and
     target pose, the TCP's, solved by the project's damped least squares (``ArmModel.ik`` on
@@ -133,13 +131,12 @@ class PDTcpDeltaPoseController(PDEEPoseController):
 
     def _initialize_joints(self):
         super()._initialize_joints()
-        T = flange_T_tcp(self.config.spec)
-        self._flange_T_tcp = Pose.create(sapien.Pose(T), device=self.device)
+        attach_physx(self)
         self._arm = shared_arm_model(self.config.spec)
+        q = self._arm.neutral
+        T = np.linalg.inv(self._arm.fk(q, FLANGE_LINK)) @ self._arm.fk(q)  # the TCP on the flange
+        self._flange_T_tcp = Pose.create(sapien.Pose(T), device=self.device)
         self._ik = IKConfig(restarts=0, max_iterations=EE_IK_ITERATIONS)
-        self._physx_joints = [j._objs[0] for j in self.joints]
-        self._physx_articulation = self.articulation._objs[0]
-        self._qpos_index = self.active_joint_indices.cpu().numpy()
         self.target_q = None
 
     @property

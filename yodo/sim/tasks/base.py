@@ -372,7 +372,7 @@ class YodoTaskEnv(BaseEnv):
     # Helpers for subclasses and runners ------------------------------------------------------
     def _pick_instance(self, name: str | None, rng) -> dict:
         if name is None:
-            names = sorted(n for n, e in self._instances.items() if e["split"] == "test")
+            names = self.test_instances()
             if not names:
                 raise ArtifactError(f"{self.category} manifest has no test instances")
             return self._instances[names[int(rng.integers(len(names)))]]
@@ -381,6 +381,10 @@ class YodoTaskEnv(BaseEnv):
                             f"({self._root / 'manifest.json'}); known: "
                             f"{', '.join(sorted(self._instances))}")
         return self._instances[name]
+
+    def test_instances(self) -> list[str]:
+        """The names of the category's held-out instances, sorted."""
+        return sorted(n for n, e in self._instances.items() if e["split"] == "test")
 
     def receptacles_for(self, instance: dict, kind: str) -> list[dict]:
         return [r for r in self._manifest["receptacles"]

@@ -64,7 +64,7 @@ def evaluate(env, episode: Callable, *, instances: list[str] | None = None,
     """One row per episode: instance, seed, success_once, success_at_end, return, steps,
     failure_reason (at the end). instances: default the category's test split."""
     base = env.unwrapped
-    names = instances or sorted(n for n, e in base._instances.items() if e["split"] == "test")
+    names = instances or base.test_instances()
     rows = []
     for k, name in enumerate(names):
         for j in range(episodes_per_instance):
