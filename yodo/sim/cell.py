@@ -67,6 +67,7 @@ gear then costs half as much per step (a pad's face on a hull, not on dozens of 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -176,7 +177,7 @@ class YodoIIWAHandE(BaseAgent):
         """ManiSkill's, for the one env on the CPU: the action checked and made numpy once,
         each controller its slice (``yodo.sim.controllers``)."""
         a = np.asarray(action, np.float64).reshape(-1)
-        if not np.isfinite(a).all():
+        if not all(map(math.isfinite, a.tolist())):  # a numpy reduction costs more, cold
             raise ValueError(f"action must be finite, got {a}")
         combined = self.controller
         for uid, controller in combined.controllers.items():
@@ -217,9 +218,13 @@ class YodoIIWAHandE(BaseAgent):
         fingers' 9. The device's rates are left out: PhysX's velocity of the hand's root does
         not follow its motion on the D6 joint (TGS corrects the joint's pose without it), and
         the real device is passive, without sensors."""
-        qvel = np.concatenate([self.arm_qvel(), self.gripper.finger_qvel()])
-        return dict(qpos=torch.as_tensor(self.full_qpos()[None], dtype=torch.float32),
-                    qvel=torch.as_tensor(qvel[None], dtype=torch.float32))
+        return {k: torch.from_numpy(np.asarray(v, np.float32)[None])
+                for k, v in self.proprioception().items()}
+
+    def proprioception(self) -> dict[str, np.ndarray]:
+        """``get_proprioception`` as numpy, unbatched."""
+        return dict(qpos=self.full_qpos(),
+                    qvel=np.concatenate([self.arm_qvel(), self.gripper.finger_qvel()]))
 
     def link_pose(self, name: str) -> np.ndarray:
         """World pose (4x4) of a URDF link or frame: an arm link, or one of the gripper's."""

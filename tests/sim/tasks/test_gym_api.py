@@ -109,6 +109,41 @@ def test_seeded_resets_and_steps_are_deterministic_in_the_camera_modes(gym_env, 
     assert np.array_equal(runs[0], runs[1])
 
 
+def _flat(x, prefix=""):
+    if isinstance(x, dict):
+        return {k2: v2 for k, v in x.items() for k2, v2 in _flat(v, f"{prefix}{k}/").items()}
+    return {prefix: x.clone() if hasattr(x, "clone") else x}  # elapsed_steps is live
+
+
+@pytest.mark.parametrize("mode,reward_mode", [("state", "normalized_dense"), ("state_dict", "dense"),
+                                              ("state", "sparse")])
+def test_the_lean_step_returns_what_maniskills_step_returns(gym_env, mode, reward_mode):
+    """YodoTaskEnv.step skips ManiSkill's torch round trips: the same seeded episode through
+    ManiSkill's BaseEnv.step gives the same observations, rewards, flags and info, bit for bit."""
+    import torch
+    from mani_skill.envs.sapien_env import BaseEnv
+
+    runs = []
+    for step in ("lean", "maniskill"):
+        env = gym_env("YODO-BatteryAssembly-v1", obs_mode=mode, reward_mode=reward_mode).unwrapped
+        env.reset(seed=4)
+        rng = np.random.default_rng(4)
+        out = []
+        for _ in range(30):
+            a = rng.uniform(-1, 1, env.single_action_space.shape).astype(np.float32)
+            result = env.step(a) if step == "lean" else BaseEnv.step(env, a)
+            out.append(_flat(dict(zip(("obs", "reward", "terminated", "truncated", "info"), result))))
+        runs.append(out)
+    for lean, ref in zip(*runs):
+        assert lean.keys() == ref.keys()
+        for key, value in ref.items():
+            if isinstance(value, torch.Tensor):
+                assert value.dtype == lean[key].dtype and value.shape == lean[key].shape, key
+                assert torch.equal(value, lean[key]), key
+            else:
+                assert value == lean[key], key
+
+
 def _hold(env, steps: int = 40) -> None:
     """Let the arm settle on the targets the controller just wrote."""
     base = env.unwrapped

@@ -66,8 +66,7 @@ def ground_truth(accessor):
         if self._policy_depth:
             raise GroundTruthError(f"a policy step read the env's {accessor.__name__} (ground "
                                    f"truth); policies get observe()'s Observation")
-        with self._harness():
-            return accessor(self, *args, **kwargs)
+        return accessor(self, *args, **kwargs)
     return guarded
 
 
@@ -101,6 +100,12 @@ class Episode:
     world_T_receptacle: np.ndarray
     world_T_object0: np.ndarray
     tolerance_mm: float | None
+
+
+def flag(value: bool) -> torch.Tensor:
+    """One env's boolean as ManiSkill's (1,) tensor (from numpy: torch.tensor's parsing of a
+    list costs several times as much in a gym step)."""
+    return torch.from_numpy(np.array([value]))
 
 
 def load_manifest(assets_dir: str | Path, category: str) -> tuple[Path, dict]:
@@ -154,6 +159,9 @@ class YodoTaskEnv(BaseEnv):
         kwargs.setdefault("sim_backend", "physx_cpu")
         kwargs.setdefault("render_backend", "none")
         super().__init__(*args, robot_uids=robot_uids, reconfiguration_freq=1, **kwargs)
+        # ManiSkill's step counter seen from numpy (the same memory): step() counts in it
+        # without a torch operator, the first of which after the physics costs 0.1-0.3 ms.
+        self._elapsed_view = self._elapsed_steps.numpy()
 
     def reset(self, seed=None, options=None):
         if seed is not None:  # gymnasium's generator, which ManiSkill leaves unset (check_env reads it)
@@ -201,6 +209,7 @@ class YodoTaskEnv(BaseEnv):
         self._obstacle = self._add_obstacle(scene) if self.task.obstacle else None
         self.episode = Episode(None, instance, receptacle, np.eye(4), np.eye(4), tolerance)
         self._receptacle_hulls = None
+        self._receptacle_frames_cache = None
         self._object_hull = None
         self._reward_goal = None
         self._load_task_extras(scene)
@@ -217,6 +226,7 @@ class YodoTaskEnv(BaseEnv):
         world_T_receptacle = yaw_pose(rxy[0], rxy[1], 0.0, ryaw)
         world_T_object = self.object_start_pose(oxy, oyaw)
         self.receptacle_actor.pose = to_sapien_pose(world_T_receptacle)
+        self._receptacle_frames_cache = None
         self.object_actor.pose = to_sapien_pose(world_T_object)
         self.episode.seed = int(self._episode_seed[0])
         self.episode.world_T_receptacle = world_T_receptacle
@@ -245,13 +255,46 @@ class YodoTaskEnv(BaseEnv):
         return dict(success=torch.tensor([success]), failure_reason=reason)
 
     # The gym API for policies from outside (yodo.sim.tasks.observations, .rewards) -----------
+    def step(self, action):
+        """ManiSkill's ``step`` for the one env on the CPU without its torch round trips, which
+        cost more than the physics (docs/gym_envs.md): the same controllers, substeps, hooks,
+        observation, reward, terminated, truncated and info. A dict action (a change of
+        control mode) or ``None`` takes ManiSkill's own."""
+        if isinstance(action, torch.Tensor):
+            action = action.detach().cpu().numpy()
+        if not isinstance(action, (np.ndarray, list, tuple)) or self.gpu_sim_enabled:
+            return super().step(action)
+        a = np.asarray(action, np.float64)
+        if a.shape not in (self._orig_single_action_space.shape, self.action_space.shape):
+            raise ValueError(f"action of shape {a.shape}, expected "
+                             f"{self._orig_single_action_space.shape}")
+        self.agent.set_action(a)
+        self._before_control_step()
+        for _ in range(self._sim_steps_per_control):
+            self.agent.before_simulation_step()
+            self._before_simulation_step()
+            self.scene.step()
+            self._after_simulation_step()
+        self._after_control_step()
+        self._elapsed_view[0] += 1
+        success, reason = self.verdict()  # evaluate()'s, once for the info and the reward
+        info = dict(elapsed_steps=self._elapsed_steps, success=flag(success),
+                    failure_reason=reason)
+        obs = self.get_obs(info)
+        self._last_obs = obs
+        return obs, self._reward(success), flag(success), flag(False), info
+
     def get_obs(self, info: dict | None = None, unflattened: bool = False):
         if self._obs_mode in observations.CAMERA_MODES:
             return observations.camera_observation(self, self._obs_mode)
+        if self._obs_mode in observations.STATE_MODES:
+            return observations.state_observation(self, flat=self._obs_mode == "state"
+                                                  and not unflattened)
         return super().get_obs(info, unflattened)
 
     def _get_obs_extra(self, info: dict) -> dict:
-        return observations.extra(self, privileged=self._obs_mode in observations.STATE_MODES)
+        return observations.to_torch(observations.extra(self, privileged=self._obs_mode
+                                                        in observations.STATE_MODES))
 
     def render_rgb_array(self, camera_name: str | None = None):
         return observations.rgb_image(self)
@@ -263,13 +306,22 @@ class YodoTaskEnv(BaseEnv):
         return observations.rgb_image(self)
 
     def compute_dense_reward(self, obs, action, info: dict):
-        return torch.tensor([self._dense_reward(info)])
+        return torch.tensor([self._dense_reward(bool(info["success"][0]))])
 
     def compute_normalized_dense_reward(self, obs, action, info: dict):
-        return torch.tensor([self._dense_reward(info) / rewards.MAX_REWARD])
+        return torch.tensor([self._dense_reward(bool(info["success"][0])) / rewards.MAX_REWARD])
 
-    def _dense_reward(self, info: dict) -> float:
-        if bool(info["success"][0]):
+    def _reward(self, success: bool) -> torch.Tensor:
+        """``get_reward`` in this env's reward mode from the verdict's success."""
+        mode = self._reward_mode
+        if mode == "sparse":
+            return flag(success)
+        r = 0.0 if mode == "none" else self._dense_reward(success)
+        return torch.from_numpy(np.array([r / rewards.MAX_REWARD if mode == "normalized_dense" else r],
+                                         np.float32))
+
+    def _dense_reward(self, success: bool) -> float:
+        if success:
             return rewards.MAX_REWARD
         return rewards.dense_reward(self.reward_terms(), False)
 
@@ -304,7 +356,9 @@ class YodoTaskEnv(BaseEnv):
 
     @property
     def elapsed_s(self) -> float:
-        return float(self.elapsed_steps.item()) / self.task.cell.control_hz
+        # The control steps as a Python int: ManiSkill's elapsed_steps counts the same steps
+        # in a tensor, which costs more to read than the rest of the success check.
+        return self._control_steps / self.task.cell.control_hz
 
     @ground_truth
     def verdict(self) -> tuple[bool, str]:
@@ -423,11 +477,24 @@ class YodoTaskEnv(BaseEnv):
     @property
     @ground_truth
     def receptacle_pose(self) -> np.ndarray:
-        return sapien_pose_matrix(self.receptacle_actor)
+        return self._receptacle_frames()[0].copy()
+
+    @ground_truth
+    def in_receptacle_frame(self, world_T_x: np.ndarray) -> np.ndarray:
+        """receptacle_T_x of a world pose."""
+        return self._receptacle_frames()[1] @ world_T_x
 
     @ground_truth
     def object_in_receptacle_frame(self) -> np.ndarray:
-        return invert(self.receptacle_pose) @ self.object_pose
+        return self.in_receptacle_frame(self.object_pose)
+
+    def _receptacle_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """(world_T_receptacle, its inverse), read once an episode: the receptacle is static,
+        and the success check and the reward read it at every gym step."""
+        if self._receptacle_frames_cache is None:
+            T = sapien_pose_matrix(self.receptacle_actor)
+            self._receptacle_frames_cache = (T, invert(T))
+        return self._receptacle_frames_cache
 
     def observe(self) -> Observation:
         """A camera frame of the cell and the robot's joint state (what a policy may see).

@@ -16,15 +16,16 @@ more than ``SPRING_TILT_LIMIT_DEG``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import sapien
 from mani_skill.utils.registration import register_env
 
-from yodo.perception.cloud import invert
 from yodo.sim.camera import sapien_pose_matrix
 from yodo.sim.tasks.base import YodoTaskEnv, ground_truth, to_sapien_pose
 from yodo.sim.tasks.battery_standing import on_its_side
-from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, corners_in
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, axis_angle_deg, box_centre, corners_in
 from yodo.sim.tasks.rewards import RewardGoal
 
 MM = 1e-3
@@ -46,35 +47,38 @@ def lateral_rate(spring: dict) -> float:
 
 
 def spring_state(tray_T_plate: np.ndarray, spring: dict) -> dict:
-    """Compression along the axis, lateral offset and tilt of the spring's free end."""
-    anchor, axis = np.asarray(spring["anchor_m"]), np.asarray(spring["axis"])
-    d = tray_T_plate[:3, 3] - anchor
-    along = float(d @ axis)
+    """Compression along the axis, lateral offset and tilt of the spring's free end (in
+    scalars: the gym API reads it at every step)."""
+    anchor, axis = spring["anchor_m"], spring["axis"]
+    d = [p - a for p, a in zip(np.asarray(tray_T_plate[:3, 3], float).tolist(), anchor)]
+    along = sum(x * u for x, u in zip(d, axis))
     return dict(compression_m=spring["free_length_m"] - along,
-                lateral_m=float(np.linalg.norm(d - along * axis)),
+                lateral_m=math.dist(d, [along * u for u in axis]),
                 tilt_deg=axis_angle_deg(tray_T_plate[:3, 0], axis))
 
 
 def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: dict,
-                             spring: dict, points: np.ndarray | None = None) -> tuple[bool, str]:
-    """points: the cell's collision-hull vertices in its own frame. Without them its bounding
-    box stands in, which overstates a tilted cell's reach (the box has corners where the
-    cylinder and its narrow nub have none)."""
+                             spring, points: np.ndarray | None = None) -> tuple[bool, str]:
+    """spring: ``spring_state``'s dict, or a callable that gives it (read only for a cell in
+    the tray). points: the cell's collision-hull vertices in its own frame. Without them its
+    bounding box stands in, which overstates a tilted cell's reach (the box has corners where
+    the cylinder and its narrow nub have none)."""
     p = tray["params"]
     half_l, half_w = p["inner_length_mm"] / 2 * MM, p["inner_width_mm"] / 2 * MM
     floor = p["floor_thickness_mm"] * MM
     r = battery["extents_m"][0] / 2
-    centre = corners_in(tray_T_battery, battery["bounds_m"]).mean(axis=0)
+    centre = (tray_T_battery[:3, :3] @ box_centre(battery["bounds_m"])
+              + tray_T_battery[:3, 3]).tolist()
+    if centre[2] < 0 or max(abs(centre[0]), abs(centre[1])) > max(half_l, half_w) + 0.02:
+        return False, "dropped"
+    if axis_angle_deg(tray_T_battery[:3, 2], [1, 0, 0], unsigned=True) > TILT_LIMIT_DEG:
+        return False, "tilted"
     if points is None:
         c = corners_in(tray_T_battery, battery["bounds_m"])
         slack = r * (np.sqrt(2) - 1) + INSIDE_TOLERANCE_M  # a box corner sticks out sideways
     else:
         c = points @ tray_T_battery[:3, :3].T + tray_T_battery[:3, 3]
         slack = INSIDE_TOLERANCE_M
-    if centre[2] < 0 or np.abs(centre[:2]).max() > max(half_l, half_w) + 0.02:
-        return False, "dropped"
-    if axis_angle_deg(tray_T_battery[:3, 2], [1, 0, 0], unsigned=True) > TILT_LIMIT_DEG:
-        return False, "tilted"
     inside = (np.abs(c[:, 0]).max() <= half_l + INSIDE_TOLERANCE_M
               and np.abs(c[:, 1]).max() <= half_w + slack
               and c[:, 2].min() >= floor - INSIDE_TOLERANCE_M
@@ -85,6 +89,8 @@ def battery_assembly_verdict(tray_T_battery: np.ndarray, battery: dict, tray: di
     # end to nub) must run towards +x.
     if tray_T_battery[0, 2] < 0:
         return False, "reversed"
+    if callable(spring):
+        spring = spring()
     if spring["lateral_m"] > SPRING_LATERAL_LIMIT_M or spring["tilt_deg"] > SPRING_TILT_LIMIT_DEG:
         return False, "spring_sideways"
     if spring["compression_m"] < MIN_COMPRESSION_M:
@@ -181,13 +187,13 @@ class BatteryAssemblyEnv(YodoTaskEnv):
 
     @ground_truth
     def spring_state(self) -> dict:
-        tray_T_plate = invert(self.receptacle_pose) @ sapien_pose_matrix(self.spring_plate)
-        return spring_state(tray_T_plate, self.spring)
+        return spring_state(self.in_receptacle_frame(sapien_pose_matrix(self.spring_plate)),
+                            self.spring)
 
     def state_verdict(self) -> tuple[bool, str]:
         return battery_assembly_verdict(self.object_in_receptacle_frame(),
                                         self.episode.instance, self.episode.receptacle,
-                                        self.spring_state(), self.object_hull_points())
+                                        self.spring_state, self.object_hull_points())
 
     def reward_goal(self) -> RewardGoal:
         """Lying in the tray on its floor, negative end on the spring at its seated length."""

@@ -16,7 +16,7 @@ from mani_skill.utils.registration import register_env
 
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
 from yodo.sim.tasks.rewards import RewardGoal
-from yodo.sim.tasks.checks import TILT_LIMIT_DEG, box_corners
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, box_centre, box_lowest
 
 MM = 1e-3
 ON_TOP_TOLERANCE_M = 2e-3
@@ -37,8 +37,8 @@ def battery_standing_verdict(platform_T_battery: np.ndarray, battery: dict,
     radius = platform["params"]["diameter_mm"] / 2 * MM
     tilt = math.degrees(math.acos(min(1.0, abs(float(T[2, 2])))))  # the cell's axis to vertical
     bounds = np.asarray(battery["bounds_m"], np.float64)
-    lowest = float((box_corners(bounds) @ T[2, :3]).min() + T[2, 3])
-    centre = T[:3, :3] @ ((bounds[0] + bounds[1]) / 2) + T[:3, 3]
+    lowest = box_lowest(bounds, T[2, :3]) + float(T[2, 3])
+    centre = T[:3, :3] @ box_centre(bounds) + T[:3, 3]
     over = math.hypot(centre[0], centre[1]) <= radius
     if lowest < top - 5e-3:
         return False, "dropped"

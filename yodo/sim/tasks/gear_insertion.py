@@ -21,7 +21,7 @@ from yodo.errors import YodoError
 from yodo.sim import contact_groups
 from yodo.sim.tasks.base import YodoTaskEnv, yaw_pose
 from yodo.sim.tasks.rewards import RewardGoal
-from yodo.sim.tasks.checks import TILT_LIMIT_DEG, box_corners
+from yodo.sim.tasks.checks import TILT_LIMIT_DEG, box_lowest
 
 MM = 1e-3
 PASSED_DEPTH_M = 3e-3
@@ -43,7 +43,7 @@ def gear_verdict(shaft_T_gear: np.ndarray, gear: dict, shaft: dict) -> tuple[boo
     bore_r = gear["params"]["bore_diameter_mm"] / 2 * MM
     tilt = math.degrees(math.acos(min(1.0, abs(float(R[2, 2])))))  # gear axis to shaft axis
     bounds = np.asarray(gear["bounds_m"], np.float64)
-    lowest = float((box_corners(bounds) @ R[2]).min() + t[2])
+    lowest = box_lowest(bounds, R[2]) + float(t[2])
     lo_z, hi_z = float(bounds[0, 2]), float(bounds[1, 2])
     bore_bottom = min(R[2, 2] * lo_z, R[2, 2] * hi_z) + t[2]  # the lower end of the bore's axis
     # Where the shaft axis pierces the gear's mid-plane, in the gear's frame: inside the bore?

@@ -34,28 +34,60 @@ OPENCV_TO_OPENGL = np.diag([1.0, -1.0, -1.0, 1.0])
 
 def batched(x, dtype=np.float32) -> torch.Tensor:
     """One env's array as ManiSkill hands it out: a tensor with a batch axis of 1."""
-    return torch.from_numpy(np.ascontiguousarray(np.asarray(x, dtype)[None]))
+    return torch.from_numpy(as_row(x, dtype))
 
 
-def pose7(pose: sapien.Pose) -> torch.Tensor:
-    """A pose as ManiSkill's 7-vector: position, then quaternion (w, x, y, z)."""
-    return batched(np.concatenate([pose.p, pose.q]))
+def as_row(x, dtype=np.float32) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(x, dtype)[None])
+
+
+def pose7(pose: sapien.Pose) -> np.ndarray:
+    """A pose as ManiSkill's 7-vector: position, then quaternion (w, x, y, z); (1, 7)."""
+    return as_row(np.concatenate([pose.p, pose.q]))
+
+
+def agent_state(env) -> dict:
+    """``agent`` of the state observation as (1, n) float32 arrays (``get_proprioception``)."""
+    return {k: as_row(v) for k, v in env.agent.proprioception().items()}
 
 
 def extra(env, privileged: bool) -> dict:
+    """``extra`` as (1, n) float32 arrays."""
     out = dict(tcp_pose=pose7(env.agent.gripper.tcp_pose()))
     if privileged:
         truth = env.privileged_state()
         out.update(obj_pose=pose7(truth["object"]), receptacle_pose=pose7(truth["receptacle"]))
         if truth["task"]:
-            out["task"] = {k: batched([v]) for k, v in truth["task"].items()}
+            out["task"] = {k: as_row([v]) for k, v in truth["task"].items()}
     return out
+
+
+def state_observation(env, flat: bool):
+    """The ``state_dict`` observation as ManiSkill's tensors, or flattened (``state``) in the
+    order of ManiSkill's ``flatten_state_dict``: made in numpy, one tensor at the end (the
+    torch round trips of ManiSkill's flattening cost as much as the rest of the observation)."""
+    state = dict(agent=agent_state(env), extra=extra(env, privileged=True))
+    if flat:
+        return torch.from_numpy(np.concatenate(list(_leaves(state)), axis=1))
+    return to_torch(state)
+
+
+def _leaves(d: dict):
+    for v in d.values():
+        if isinstance(v, dict):
+            yield from _leaves(v)
+        else:
+            yield v
+
+
+def to_torch(d):
+    return {k: to_torch(v) for k, v in d.items()} if isinstance(d, dict) else torch.from_numpy(d)
 
 
 def camera_observation(env, mode: str) -> dict:
     """agent, extra and the camera's data of the current frame, in ``mode``."""
     frame = env._posed_camera().render(env.elapsed_s)
-    out = dict(agent=env._get_obs_agent(), extra=extra(env, privileged=False))
+    out = to_torch(dict(agent=agent_state(env), extra=extra(env, privileged=False)))
     if mode == "sensor_data":
         world_T_cam = frame.world_T_camera
         out["sensor_param"] = {CAMERA_UID: dict(

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from yodo.sim.tasks.checks import corners_in
+from yodo.sim.tasks.checks import box_centre, box_lowest
 
 MAX_REWARD = 5.0
 LIFT_M = 0.02
@@ -55,13 +55,9 @@ def held(tcp_m, world_T_object, bounds_m, finger_qpos, opening_target_m: float) 
     if min(finger_qpos) < opening_target_m + HELD_GAP_M:
         return False
     R, t = world_T_object[:3, :3], world_T_object[:3, 3]
-    p = R.T @ (np.asarray(tcp_m, np.float64) - t)  # the TCP in the object's frame
-    lo, hi = np.asarray(bounds_m, np.float64)
-    return bool(np.all(p >= lo - HELD_MARGIN_M) and np.all(p <= hi + HELD_MARGIN_M))
-
-
-def box_centre(bounds_m) -> np.ndarray:
-    return np.mean(np.asarray(bounds_m, np.float64), axis=0)
+    p = (R.T @ (np.asarray(tcp_m, np.float64) - t)).tolist()  # the TCP in the object's frame
+    lo, hi = np.asarray(bounds_m, np.float64).tolist()
+    return all(lo[i] - HELD_MARGIN_M <= p[i] <= hi[i] + HELD_MARGIN_M for i in range(3))
 
 
 def stage_terms(*, tcp_m, world_T_object, world_T_receptacle, bounds_m, goal: RewardGoal,
@@ -77,7 +73,7 @@ def stage_terms(*, tcp_m, world_T_object, world_T_receptacle, bounds_m, goal: Re
     held = grasped or engaged
     axis_score = max(0.0, 1.0 - angle / 90.0)
     near = min(math.dist(c, c_goal + (0.0, 0.0, KEYPOSE_M)), d_goal)
-    clearance = float(corners_in(world_T_object, bounds_m)[:, 2].min())  # the table top is z = 0
+    clearance = box_lowest(bounds_m, R_obj[2]) + float(world_T_object[2, 3])  # the table top: z = 0
     return dict(
         reach=1.0 if engaged else 1.0 - math.tanh(10.0 * math.dist(tcp_m, c)),
         grasp=1.0 if held else 0.0,
