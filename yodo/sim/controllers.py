@@ -41,8 +41,8 @@ EE_IK_ITERATIONS = 20  # a step of at most 0.1 m and 0.1 rad converges in a few
 
 
 def write_targets(physx_joints, q) -> None:
-    for joint, target in zip(physx_joints, np.asarray(q, np.float64).tolist()):
-        joint.set_drive_target(target)
+    for joint, target in zip(physx_joints, q.tolist() if isinstance(q, np.ndarray) else q):
+        joint.set_drive_target(float(target))
 
 
 def attach_physx(controller) -> None:
@@ -50,6 +50,7 @@ def attach_physx(controller) -> None:
     controller._physx_joints = [j._objs[0] for j in controller.joints]
     controller._physx_articulation = controller.articulation._objs[0]
     controller._qpos_index = controller.active_joint_indices.cpu().numpy()
+    controller._qpos_list = controller._qpos_index.tolist()
 
 
 class CellJointPosController(PDJointPosController):
@@ -64,18 +65,23 @@ class CellJointPosController(PDJointPosController):
     def _initialize_action_space(self):
         super()._initialize_action_space()
         space = self.single_action_space
-        self._low, self._high = space.low.astype(np.float64), space.high.astype(np.float64)
+        low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+        # ManiSkill's scaling, 0.5 (high + low) + 0.5 (high - low) clip(a), in the same order
+        self._mid, self._half = (0.5 * (high + low)).tolist(), (0.5 * (high - low)).tolist()
 
     def set_action(self, action):
-        a = np.asarray(action, np.float64).reshape(-1)
-        if a.shape != self._low.shape:
-            raise ValueError(f"arm action of shape {a.shape}, expected {self._low.shape}")
+        """In Python floats: seven numbers, and numpy's calls cost more than the arithmetic
+        when the physics has just run."""
+        a = np.asarray(action, np.float64).reshape(-1).tolist()
+        if len(a) != len(self._mid):
+            raise ValueError(f"arm action of {len(a)} numbers, expected {len(self._mid)}")
         if self._normalize_action:
-            a = 0.5 * (self._high + self._low) + 0.5 * (self._high - self._low) * np.clip(a, -1.0, 1.0)
+            a = [m + h * min(1.0, max(-1.0, x)) for m, h, x in zip(self._mid, self._half, a)]
         if self.config.use_delta:
-            a = self._physx_articulation.get_qpos()[self._qpos_index] + a
+            q = self._physx_articulation.get_qpos().tolist()
+            a = [q[i] + x for i, x in zip(self._qpos_list, a)]
         write_targets(self._physx_joints, a)
-        self.target_q = a
+        self.target_q = np.array(a)
 
     # set_action takes the env's action as numpy (YodoIIWAHandE.set_action): ManiSkill's
     # torch slicing and conversions cost as much as the targets.
@@ -107,7 +113,7 @@ class GripperOpeningController(BaseController):
     takes_numpy = True
 
     def set_action(self, action):
-        a = float(np.clip(np.asarray(action, np.float64).reshape(-1)[0], -1.0, 1.0))
+        a = min(1.0, max(-1.0, float(np.asarray(action, np.float64).reshape(-1)[0])))
         self.config.gripper.set_opening_target(0.5 * (a + 1.0) * self.config.upper)
 
 
