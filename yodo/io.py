@@ -67,11 +67,26 @@ def stored_depth(depth) -> np.ndarray:
     return decode_depth(encode_depth(depth))
 
 
-def write_npz(path: str | Path, **arrays) -> Path:
-    """Compressed .npz, written atomically."""
+# zlib's fastest level: on a recorded demo (305 frames of gray and depth, 281 MB raw) it wrote
+# 148 MB in 7.6 s where numpy's savez_compressed (level 6) wrote 152 MB in 17 s; camera noise
+# leaves little for the slower levels to find.
+NPZ_COMPRESSLEVEL = 1
+
+
+def npz_bytes(**arrays) -> bytes:
+    """A compressed .npz in numpy's layout (``np.load`` reads it), zlib level
+    ``NPZ_COMPRESSLEVEL``; entries carry zipfile's fixed date, so the bytes are the arrays'."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=NPZ_COMPRESSLEVEL) as z:
+        for key, value in arrays.items():
+            with z.open(f"{key}.npy", "w", force_zip64=True) as f:  # force_zip64: as numpy
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
+    return buf.getvalue()
+
+
+def write_npz(path: str | Path, **arrays) -> Path:
+    """Compressed .npz (``npz_bytes``), written atomically."""
+    return atomic_write_bytes(path, npz_bytes(**arrays))
 
 
 def read_npz(path: str | Path, *, what: str, produced_by: str) -> dict:

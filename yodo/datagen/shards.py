@@ -10,11 +10,10 @@ mask_packed (S, ceil(H*W/8)) the object mask as packed bits (np.unpackbits, resh
 from __future__ import annotations
 
 import hashlib
-import io
 
 import numpy as np
 
-from yodo.io import atomic_write_bytes
+from yodo.io import atomic_write_bytes, npz_bytes
 
 MANIFEST_VERSION = 1
 
@@ -39,8 +38,6 @@ def pack(samples) -> dict[str, np.ndarray]:
 
 def write_shard(path, arrays: dict[str, np.ndarray]) -> str:
     """Write atomically; return the file's sha256."""
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    data = buf.getvalue()
+    data = npz_bytes(**arrays)
     atomic_write_bytes(path, data)
     return hashlib.sha256(data).hexdigest()
