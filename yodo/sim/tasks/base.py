@@ -251,8 +251,12 @@ class YodoTaskEnv(BaseEnv):
                              for e in fixed}
 
     def evaluate(self) -> dict:
-        success, reason = self.verdict()
-        return dict(success=torch.tensor([success]), failure_reason=reason)
+        return self._evaluation(*self.verdict())
+
+    @staticmethod
+    def _evaluation(success: bool, reason: str) -> dict:
+        """``evaluate()``'s dict of a verdict (``step`` builds its info from it too)."""
+        return dict(success=flag(success), failure_reason=reason)
 
     # The gym API for policies from outside (yodo.sim.tasks.observations, .rewards) -----------
     def step(self, action):
@@ -278,8 +282,7 @@ class YodoTaskEnv(BaseEnv):
         self._after_control_step()
         self._elapsed_view[0] += 1
         success, reason = self.verdict()  # evaluate()'s, once for the info and the reward
-        info = dict(elapsed_steps=self._elapsed_steps, success=flag(success),
-                    failure_reason=reason)
+        info = dict(elapsed_steps=self._elapsed_steps, **self._evaluation(success, reason))
         obs = self.get_obs(info)
         self._last_obs = obs
         return obs, self._reward(success), flag(success), flag(False), info
