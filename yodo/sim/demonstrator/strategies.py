@@ -4,9 +4,7 @@ paths (human) built from the scene's ground truth (a person sees the scene).
 - battery standing, ``human_naive``: pinch the lying cell across its middle, turn it upright
   negative end down on the way, set it on the platform, let go;
 - battery assembly, ``human_naive``: in tilted, negative end low, press the negative end on the
-  spring plate along the tray, lower the positive end in, let go (the spring seats it). A
-  person tilts the cell well clear of the far wall (``HUMAN_CELL_TILT_DEG``), not by the least
-  angle its own length allows;
+  spring plate along the tray, lower the positive end in, let go (the spring seats it);
 - gear insertion, ``human_naive``: top-down onto the shaft, down to the shaft's base;
 - gear insertion, ``human_pivot``: tilted by 15-25 degrees, the bore's lower edge hooked over
   the far side of the shaft top, pivoted level about it while sliding down, then down;
@@ -35,10 +33,6 @@ STRATEGIES = {
 LIFT_M = 0.06
 START_ABOVE_M = 0.12  # the hand waits this far above (and behind) the object, out of contact
 RETREAT_M = 0.10
-# CatBC keeps the demo's orientation, so the demo's tilt decides which cells clear the far wall:
-# at the least tilt for the demo's cell (12 degrees), every test cell stubbier than it ended
-# `outside` (docs/demonstrations.md).
-HUMAN_CELL_TILT_DEG = 18.0
 PALM_DIRECTION = np.array([-1.0, 0.0, 1.0]) / np.sqrt(2)  # where the palm is, in the grip frame
 
 
@@ -173,7 +167,7 @@ def human_path(env, strategy: str, rng: np.random.Generator, motion_cfg=None):
         waypoints = _pivot_waypoints(env, R, rng, d)
         contact_from = 2
     else:
-        waypoints = oracle.insertion_waypoints(R, None, min_tilt_deg=HUMAN_CELL_TILT_DEG)
+        waypoints = oracle.insertion_waypoints(R, None)
         contact_from = 2
     if env.task_name == "battery_assembly":
         # A person presses until the spring gives well past half its travel: 2 mm further than
