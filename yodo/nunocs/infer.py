@@ -163,6 +163,19 @@ def _fold_z(out: dict[str, torch.Tensor], cfg: NunocsConfig):
 
 
 @torch.no_grad()
+def polarity(model: NunocsModel, cloud, camera_T_box: np.ndarray, extents) -> float | None:
+    """The polarity stage's P(the box at camera_T_box is upside down), for a cloud of the object
+    (camera frame, metres) and a box pose from anywhere: the 9D fit's, or a hold carried by the
+    hand into another view. None for a category without an up."""
+    if model.polarity is None:
+        return None
+    view, _ = _clean(cloud, model.cfg, limit=model.cfg.polarity_points)
+    T = np.asarray(camera_T_box, np.float64)
+    return upside_down_probability(model.polarity, view, T[:3, :3], T[:3, 3], np.asarray(extents, np.float64),
+                                   model.cfg.polarity_end_points)
+
+
+@torch.no_grad()
 def predict(model: NunocsModel, cloud) -> NunocsPose:
     """The 9D pose and per-point NUNOCS of one segmented cloud (camera frame, metres, any size)."""
     cfg = model.cfg
@@ -194,12 +207,11 @@ def predict(model: NunocsModel, cloud) -> NunocsPose:
             c, rot, t = fit(u)
         if agreement(1.0 - u[:, 2]) > agreement(u[:, 2]):
             u, rot = _turned_over(u, rot)
-    upside_down_p = None
-    if model.polarity is not None:
-        view, _ = _clean(cloud, cfg, limit=cfg.polarity_points)
-        upside_down_p = upside_down_probability(model.polarity, view, rot, t, c * s, cfg.polarity_end_points)
-        if upside_down_p > 0.5:
-            u, rot = _turned_over(u, rot)
+    fitted = np.eye(4)
+    fitted[:3, :3], fitted[:3, 3] = rot, t
+    upside_down_p = polarity(model, cloud, fitted, c * s)
+    if upside_down_p is not None and upside_down_p > 0.5:
+        u, rot = _turned_over(u, rot)
     src = s * (u - 0.5)
     resid = pts - (c * src @ rot.T + t)
     T = np.eye(4)

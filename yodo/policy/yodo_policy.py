@@ -31,7 +31,7 @@ from __future__ import annotations
 import functools
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Optional
 
 import numpy as np
 import trimesh
@@ -40,17 +40,19 @@ from scipy.spatial.transform import Rotation
 from yodo.errors import YodoError
 from yodo.observation import Observation
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
+from yodo.perception.cloud import backproject, invert, transform
 from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
 from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
 from yodo.policy.first_look import FirstLook, first_look
-from yodo.policy.observe import ObserveConfig
+from yodo.policy.observe import ObserveConfig, robot_free
 from yodo.policy.reprojection import DemoTrajectory
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle, obstacles_from
 from yodo.robot.kinematics import IKConfig, shared_arm_model
 
 PHASES = ("perception", "grasp", "planning", "catbc")
+HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])  # a box turned over end for end, about its x axis
 
 
 @dataclass
@@ -84,6 +86,12 @@ class YodoPolicyConfig:
     # between the pads (the fingers' joint states; every grasp is across the object's middle).
     # The tracker's change there is within its error; the fingers' is not (docs/trials.md).
     finger_centring: bool = True
+    # A cell's ends seen again in the hand where the first look saw them edge on (its axis
+    # within this of square to the camera's ray): of 45 standing starts, the six whose polarity
+    # the first look turned over were all at 66-87 degrees, the ones at 52-64 all right
+    # (docs/trials.md). The hand turns the lifted cell about the vertical until an end faces
+    # the camera, and the polarity stage judges that view. None: no second look.
+    polarity_look_deg: Optional[float] = 65.0
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -150,6 +158,9 @@ class YodoPolicy:
         self._seen = None  # the tracker's latest usable hold
         self._reference = None  # (the hold then, the tracker's hold then): see _refer
         self._pending = []  # tracker results not yet usable: (ready time, hold)
+        self._either_way = False  # the grasp can stand or seat the cell either way round
+        self._turned = np.eye(4)  # the tracker's box to the policy's: a half turn once the look turns the cell over
+        self.polarity_look = None  # what the second look at a cell's ends saw (the trial records it)
         self._next_frame_s = 0.0
         self._now = 0.0
         self._clock = None
@@ -194,7 +205,7 @@ class YodoPolicy:
         if not res.lost:
             self.tracked.append((obs.timestamp_s, res.pose))
             # The object against the hand as this frame shows it (the joints commanded then).
-            hold = np.linalg.inv(self.arm.fk(self.motion.q)) @ res.pose
+            hold = np.linalg.inv(self.arm.fk(self.motion.q)) @ res.pose @ self._turned
         self._pending.append((self._now + self.cfg.tracker_latency_s, hold))
 
     def _enter(self, phase: str) -> None:
@@ -215,6 +226,7 @@ class YodoPolicy:
         self._now = obs.timestamp_s
         self._next_frame_s = self._now + 1.0 / cfg.camera_rate_hz
         self.look = look = self._first_look(obs)
+        self._world_T_camera = np.asarray(obs.frame.world_T_camera, np.float64)  # the calibration
         if cfg.tracking:
             self._tracker = CellTracker(cfg.tracking_cfg, background_depth=self.cell.background_depth,
                                         spec=self.spec)
@@ -304,25 +316,60 @@ class YodoPolicy:
         """Choose and make the grasp; returns (the sub-goals' chosen equivalents, world_T_box
         (K, 4, 4), and the keypose's joints)."""
         cfg, look = self.cfg, self.look
-        world = self._world
+        box = look.start.world_T_box
+        # Where the ends will be looked at again in the hand, a grasp that can stand or seat
+        # the cell either way round first: the look may turn the hold over.
+        goals = self._take(self._choose_grasp(box, look.grasps, either_way=self._looks_again(box)))
+        turned_over = self._look_at_the_ends()
+        if cfg.tracking or turned_over:
+            # The hold changed: the equivalent chosen for the expected hold may no longer do.
+            again = self._goals(self._attached_world(), self.motion.q)
+            if again is not None:
+                goals = again
+            elif turned_over:
+                goals = self._grasp_again()
+        return goals
+
+    def _choose_grasp(self, box: np.ndarray, grasps, *, either_way: bool):
+        """The first grasp (world_T_tcp) of the object at box whose pre-grasp, descent and lift
+        are reachable and from whose hold a keypose goal is; with ``either_way``, one that
+        also has a goal for the hold turned over, if there is one.
+        Returns (grasp, pre-grasp, its IK, hold, goals)."""
+        cfg, world = self.cfg, self._world
         beside = CollisionChecker(self.arm, [o for o in world.obstacles if o.name != "table"],
                                   margin_m=world.margin_m)
-        box = look.start.world_T_box
-        for grasp in look.grasps:
+        chosen = None
+        for grasp in grasps:
             pre = grasp.copy()
             pre[2, 3] += cfg.pregrasp_height_m
             pre_q = self.motion.ik(pre, self.motion.q, checker=world, restarts=10)
             down = self.motion.ik(grasp, pre_q.q) if pre_q.success else pre_q
             if not (down.success and not beside.in_collision(down.q) and self._liftable(down.q)):
                 continue
-            self._hand_T_box = np.linalg.inv(grasp) @ box
+            hold = np.linalg.inv(grasp) @ box
+            self._hand_T_box = hold
             goals = self._goals(self._attached_world(), down.q)
-            if goals is not None:
+            if goals is None:
+                continue
+            if chosen is None:
+                chosen = (grasp, pre, pre_q, hold, goals)
+            if not either_way:
                 break
-        else:
+            self._hand_T_box = hold @ HALF_TURN
+            if self._goals(self._attached_world(), down.q) is not None:
+                chosen = (grasp, pre, pre_q, hold, goals)
+                self._either_way = True
+                break
+        if chosen is None:
             raise MotionFailure("planning_failed", "no grasp with a reachable goal")
+        return chosen
+
+    def _take(self, chosen) -> tuple:
+        """Make the chosen grasp: pre-grasp, down, close, lift. Returns its goals."""
+        cfg = self.cfg
+        grasp, pre, pre_q, self._hand_T_box, goals = chosen
         self._carried = self._hand_T_box  # the pre-grasp estimate, carried rigidly by the hand
-        self.motion.move_free(pre, world, pre_q.q)
+        self.motion.move_free(pre, self._world, pre_q.q)
         self.motion.move_line(grasp, cfg.speed_m_s)
         if cfg.tracking:
             self._refer()  # the object as the tracker sees it, the fingers still open
@@ -332,15 +379,110 @@ class YodoPolicy:
             self._reference = None  # from here to the keypose the hold is held rigid
             if cfg.finger_centring:
                 self._centre_between_fingers()
-        lift = self.arm.fk(self.motion.q)
+        self._grasped = self.arm.fk(self.motion.q)
+        lift = self._grasped.copy()
         lift[2, 3] += cfg.lift_height_m
         self.motion.move_line(lift, cfg.speed_m_s)
+        return goals
+
+    def _grasp_again(self):
+        """The cell turned over has no reachable goal from this grasp: set it down where it was
+        picked up (turned as the look left it), let go, and grasp it anew, the first look's
+        grasps moved with it."""
+        cfg = self.cfg
+        put = self.arm.fk(self.motion.q)
+        put[2, 3] = self._grasped[2, 3]
+        moved = put @ np.linalg.inv(self._grasped)  # the look's turn about the vertical
+        self.motion.move_line(put, cfg.insert_speed_m_s)
+        self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
+        box = put @ self._hand_T_box
+        up = put.copy()
+        up[2, 3] += cfg.pregrasp_height_m
+        self.motion.move_line(up, cfg.speed_m_s)
+        goals = self._take(self._choose_grasp(box, [moved @ g for g in self.look.grasps],
+                                              either_way=False))
         if cfg.tracking:
-            # The hold changed: the equivalent chosen for the expected hold may no longer do.
             again = self._goals(self._attached_world(), self.motion.q)
             if again is not None:
                 goals = again
         return goals
+
+    def _look_at_the_ends(self) -> bool:
+        """The second look at a lifted cell's ends (``polarity_look_deg``); whether it turned the
+        hold over. The cell is turned about the vertical through its centre, the smaller way that
+        points an end at the camera, where the hand can go straight there."""
+        cfg, m = self.cfg, self.models
+        tcp = self.arm.fk(self.motion.q)
+        box = tcp @ self._hand_T_box
+        if not self._looks_again(box):
+            return False
+        axis, centre = box[:3, 2], box[:3, 3]
+        ray = centre - self._world_T_camera[:3, 3]
+        phi = np.arctan2(-ray[1], -ray[0]) - np.arctan2(axis[1], axis[0])
+        phi = (phi + np.pi / 2) % np.pi - np.pi / 2  # an end at the camera, the smaller turn
+        self.polarity_look = dict(seen_deg=self._edge_on_deg(box), either_way=self._either_way,
+                                  turn_deg=None, reached=False,
+                                  upside_down_p=None, turned_over=False)
+        for turn_rad in (phi, phi - np.copysign(np.pi, phi)):  # the other end, the other way
+            turn = np.eye(4)
+            turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, turn_rad]).as_matrix()
+            turn[:3, 3] = centre - turn[:3, :3] @ centre
+            if self.motion.line_reachable(self.motion.q, turn @ tcp, cfg.speed_m_s):
+                break
+        else:
+            return False
+        self.polarity_look["turn_deg"] = float(np.degrees(turn_rad))
+        self.motion.move_line(turn @ tcp, cfg.speed_m_s)
+        self._fresh()
+        obs = self.cell.observe()
+        self.polarity_look["reached"] = True
+        frame = robot_free(obs, self.masker)
+        box = self.arm.fk(self.motion.q) @ self._hand_T_box
+        front = (frame.depth > 0) & (frame.depth < self.cell.background_depth - 0.003)
+        pts_cam, _ = backproject(frame.depth, frame.intrinsics, np.flatnonzero(front.reshape(-1)))
+        world_T_cam = np.asarray(frame.world_T_camera, np.float64)
+        in_box = transform(invert(box) @ world_T_cam, pts_cam)
+        half = np.asarray(self.look.start.extents) / 2 + 0.003
+        pts_cam = pts_cam[(np.abs(in_box) <= half).all(axis=1)]
+        from yodo.nunocs.infer import NunocsInputError, polarity
+
+        try:
+            p = polarity(m.nunocs, pts_cam, invert(world_T_cam) @ box, self.look.start.extents)
+        except NunocsInputError:  # too few of its points in view: the first look stands
+            return False
+        self.polarity_look["upside_down_p"] = p
+        # The second look overrules the first only where it is surer (the two as independent
+        # evidence: their odds multiply).
+        first = self.look.start.pose.upside_down_p
+        if p <= max(first, 1.0 - first):
+            return False
+        self._turn_over()
+        self.polarity_look["turned_over"] = True
+        return True
+
+    def _edge_on_deg(self, world_T_box: np.ndarray) -> float:
+        """The angle between a box's axis and the camera's ray to it (90: its ends edge on)."""
+        ray = world_T_box[:3, 3] - self._world_T_camera[:3, 3]
+        cos = abs(float(ray @ world_T_box[:3, 2])) / np.linalg.norm(ray)
+        return float(np.degrees(np.arccos(min(1.0, cos))))
+
+    def _looks_again(self, world_T_box: np.ndarray) -> bool:
+        """Whether the ends of the object, lying at world_T_box, get a second look in the hand."""
+        cfg, m = self.cfg, self.models
+        if cfg.polarity_look_deg is None or m.nunocs is None or m.nunocs.polarity is None:
+            return False
+        lying = abs(world_T_box[2, 2]) < 0.5
+        return lying and self._edge_on_deg(world_T_box) >= cfg.polarity_look_deg
+
+    def _turn_over(self) -> None:
+        """The hold the policy acts on (and the tracker's, from now on) turned over end for end."""
+        half_turn = HALF_TURN
+        self._hand_T_box = self._hand_T_box @ half_turn
+        self._carried = self._carried @ half_turn
+        self._turned = self._turned @ half_turn
+        if self._seen is not None:
+            self._seen = self._seen @ half_turn
+        self._pending = [(t, None if h is None else h @ half_turn) for t, h in self._pending]
 
     def _centre_between_fingers(self) -> None:
         """The hold moved along the closing axis (the TCP's y) to midway between the pads."""

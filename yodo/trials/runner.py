@@ -341,6 +341,7 @@ class Setting:
                           subgoals=len(policy.look.targets) if policy.look is not None else None,
                           phases=policy.timings,
                           last_inch_s=policy.last_inch_s,
+                          polarity_look=getattr(policy, "polarity_look", None),
                           **_start_errors(env, policy, truth),
                           **_tracker_errors(env, policy, truth),
                           **_belief_errors(env, policy, truth))
