@@ -8,7 +8,7 @@ import torch
 
 from tests.nunocs import synth
 from tests.nunocs.conftest import compose_train
-from yodo.nunocs.infer import load_model, predict
+from yodo.nunocs.infer import load_model, polarity, predict
 from yodo.nunocs.polarity import FLIP, PolarityNet, end_features
 from yodo.nunocs.train import train
 
@@ -64,6 +64,15 @@ def test_learns_which_end_is_up_and_turns_the_fit_over(tmp_path, hub_data):
         expect = before.R @ FLIP if pose.upside_down_p > 0.5 else before.R
         assert np.allclose(pose.R, expect) and np.allclose(pose.t, before.t)
         turned += pose.upside_down_p > 0.5
+        # The stage on its own, for a box pose from elsewhere (a hold carried into another view):
+        # the fitted box gives predict's answer; the box turned over, the other one.
+        fitted = np.eye(4)
+        fitted[:3, :3], fitted[:3, 3] = before.R, before.t
+        assert polarity(m, cloud, fitted, before.scale) == pytest.approx(pose.upside_down_p)
+        if abs(pose.upside_down_p - 0.5) > 0.3:
+            over = polarity(m, cloud, fitted @ np.diag([1.0, -1.0, -1.0, 1.0]), before.scale)
+            assert (over > 0.5) != (pose.upside_down_p > 0.5)
+        assert polarity(plain, cloud, fitted, before.scale) is None
     assert 0 < turned < 10  # both branches ran
 
 

@@ -37,3 +37,38 @@ def test_without_the_fingers_joint_states_the_hold_stays():
     policy._hand_T_box = hold.copy()
     policy._centre_between_fingers()
     np.testing.assert_array_equal(policy._hand_T_box, hold)
+
+
+def test_the_turn_for_the_second_look_points_an_end_at_the_camera():
+    from scipy.spatial.transform import Rotation
+
+    from yodo.policy.yodo_policy import end_to_camera_yaw
+
+    rng = np.random.default_rng(0)
+    camera = np.array([0.9, -0.4, 0.8])
+    for _ in range(50):
+        box = np.eye(4)  # lying: its axis (z) horizontal, at any yaw, somewhere on the table
+        yaw = rng.uniform(-np.pi, np.pi)
+        box[:3, :3] = Rotation.from_euler("zy", [yaw, 90.0], degrees=[False, True]).as_matrix()
+        box[:3, 3] = [rng.uniform(0.3, 0.7), rng.uniform(-0.3, 0.3), 0.01]
+        phi = end_to_camera_yaw(box, camera)
+        assert abs(phi) <= np.pi / 2 + 1e-12
+        axis = Rotation.from_rotvec([0.0, 0.0, phi]).apply(box[:3, 2])
+        ray = camera - box[:3, 3]
+        # The axis in the vertical plane through the camera: an end faces it.
+        assert abs(np.cross(axis[:2], ray[:2])) < 1e-9 * np.linalg.norm(ray[:2])
+
+
+def test_the_look_turns_the_hold_and_the_trackers_box_over_together():
+    policy = _policy(None)
+    hold = np.eye(4)
+    hold[:3, 3] = [0.001, 0.0, 0.01]
+    policy._hand_T_box, policy._carried, policy._seen = hold.copy(), hold.copy(), hold.copy()
+    policy._pending = [(0.1, hold.copy()), (0.2, None)]
+    policy._turn_over()
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])
+    for h in (policy._hand_T_box, policy._carried, policy._seen, policy._pending[0][1]):
+        np.testing.assert_allclose(h, hold @ flip)
+    assert policy._pending[1][1] is None
+    np.testing.assert_allclose(policy._turned, flip)  # the tracker's results from now on
+    np.testing.assert_allclose(policy._hand_T_box[:3, 3], hold[:3, 3])  # the same place

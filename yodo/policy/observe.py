@@ -11,8 +11,10 @@ NUNOCS coordinates, `f_test`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from yodo.observation import Frame, Observation
 from yodo.perception.cloud import rigid
@@ -31,6 +33,9 @@ class ObserveConfig:
     # Re-centre NUNOCS's box of a lying object on its axis from the observed points
     # (``centre_on_axis``).
     centre_on_axis: bool = True
+    # A solid of revolution whose estimated axis is this near the vertical rests on a face: its
+    # axis is set vertical, about the box's centre (``upright_on_face``). None: as NUNOCS has it.
+    upright_within_deg: Optional[float] = 45.0
 
 
 @dataclass
@@ -94,6 +99,34 @@ def centre_on_axis(points_world: np.ndarray, world_T_box: np.ndarray, *,
     return T
 
 
+def upright_on_face(world_T_box: np.ndarray, within_deg: float, points_world: np.ndarray,
+                    camera_xyz: np.ndarray, recentre_deg: float = 4.0,
+                    face_m: float = 0.0015) -> np.ndarray:
+    """world_T_box with its axis (z) turned onto the vertical, about the box's centre, where it
+    is within ``within_deg`` of it (either way up): an object at rest on the table whose axis
+    is nearer the table's normal than the table stands on one of its faces. NUNOCS tilted
+    gear6 (a long hub) by 8-12 degrees at the cell start, every test gear standing on a face.
+
+    A fit tilted by more than ``recentre_deg`` has its centre off across the axis as well
+    (gear6: 0.6-1.2 mm): the axis is then put through the centroid of the top face (the points
+    within ``face_m`` of the highest, each weighted by its pixel's footprint, the square of its
+    distance to the camera), which was 0.41 mm off where NUNOCS's own was 0.18 (median, 14
+    level fits)."""
+    T = np.array(world_T_box, np.float64)
+    z = T[:3, 2]
+    tilt = np.degrees(np.arccos(min(1.0, abs(z[2]))))
+    if tilt > within_deg:
+        return T
+    up = np.array([0.0, 0.0, np.sign(z[2]) or 1.0])
+    T[:3, :3] = Rotation.align_vectors(up[None], z[None])[0].as_matrix() @ T[:3, :3]
+    pts = np.asarray(points_world, np.float64)
+    if tilt > recentre_deg and len(pts):
+        top = pts[pts[:, 2] > pts[:, 2].max() - face_m]
+        w = ((top - np.asarray(camera_xyz, np.float64)) ** 2).sum(axis=1)
+        T[:2, 3] = (top[:, :2] * w[:, None]).sum(axis=0) / w.sum()
+    return T
+
+
 def segment_start(obs: Observation, background_depth: np.ndarray, masker,
                   cfg: ObserveConfig | None = None) -> tuple[Frame, Segment]:
     """The first frame without the robot's pixels, and the test object's segment in it (every
@@ -115,4 +148,7 @@ def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model,
     world_T_box = rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs)
     if cfg.centre_on_axis:
         world_T_box = centre_on_axis(seg.points_world, world_T_box)
+    if cfg.upright_within_deg is not None:
+        world_T_box = upright_on_face(world_T_box, cfg.upright_within_deg, seg.points_world,
+                                      np.asarray(frame.world_T_camera)[:3, 3])
     return StartEstimate(seg, pose, world_T_box)

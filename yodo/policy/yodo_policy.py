@@ -45,7 +45,7 @@ from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
 from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
 from yodo.policy.first_look import FirstLook, first_look
-from yodo.policy.observe import ObserveConfig, robot_free
+from yodo.policy.observe import ObserveConfig
 from yodo.policy.reprojection import DemoTrajectory
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle, obstacles_from
@@ -53,6 +53,15 @@ from yodo.robot.kinematics import IKConfig, shared_arm_model
 
 PHASES = ("perception", "grasp", "planning", "catbc")
 HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])  # a box turned over end for end, about its x axis
+
+
+def end_to_camera_yaw(world_T_box: np.ndarray, camera_xyz: np.ndarray) -> float:
+    """The turn about the vertical through a lying box's centre (radians, the smaller of the
+    two, |turn| <= 90 degrees) that points one of its ends at the camera: its axis then lies
+    in the vertical plane through the camera."""
+    axis, ray = world_T_box[:3, 2], np.asarray(camera_xyz, np.float64) - world_T_box[:3, 3]
+    phi = np.arctan2(ray[1], ray[0]) - np.arctan2(axis[1], axis[0])
+    return float((phi + np.pi / 2) % np.pi - np.pi / 2)
 
 
 @dataclass
@@ -88,10 +97,10 @@ class YodoPolicyConfig:
     finger_centring: bool = True
     # A cell's ends seen again in the hand where the first look saw them edge on (its axis
     # within this of square to the camera's ray): of 45 standing starts, the six whose polarity
-    # the first look turned over were all at 66-87 degrees, the ones at 52-64 all right
-    # (docs/trials.md). The hand turns the lifted cell about the vertical until an end faces
-    # the camera, and the polarity stage judges that view. None: no second look.
-    polarity_look_deg: Optional[float] = 65.0
+    # the first look turned over were all at 66-87 degrees (the true axis), the 23 at 52-64
+    # all right (docs/trials.md). The hand turns the lifted cell about the vertical until an
+    # end faces the camera, and the polarity stage judges that view. None: no second look.
+    polarity_look_deg: Optional[float] = 60.0
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -158,7 +167,6 @@ class YodoPolicy:
         self._seen = None  # the tracker's latest usable hold
         self._reference = None  # (the hold then, the tracker's hold then): see _refer
         self._pending = []  # tracker results not yet usable: (ready time, hold)
-        self._either_way = False  # the grasp can stand or seat the cell either way round
         self._turned = np.eye(4)  # the tracker's box to the policy's: a half turn once the look turns the cell over
         self.polarity_look = None  # what the second look at a cell's ends saw (the trial records it)
         self._next_frame_s = 0.0
@@ -317,9 +325,7 @@ class YodoPolicy:
         (K, 4, 4), and the keypose's joints)."""
         cfg, look = self.cfg, self.look
         box = look.start.world_T_box
-        # Where the ends will be looked at again in the hand, a grasp that can stand or seat
-        # the cell either way round first: the look may turn the hold over.
-        goals = self._take(self._choose_grasp(box, look.grasps, either_way=self._looks_again(box)))
+        goals = self._take(self._choose_grasp(box, look.grasps))
         turned_over = self._look_at_the_ends()
         if cfg.tracking or turned_over:
             # The hold changed: the equivalent chosen for the expected hold may no longer do.
@@ -330,15 +336,13 @@ class YodoPolicy:
                 goals = self._grasp_again()
         return goals
 
-    def _choose_grasp(self, box: np.ndarray, grasps, *, either_way: bool):
+    def _choose_grasp(self, box: np.ndarray, grasps):
         """The first grasp (world_T_tcp) of the object at box whose pre-grasp, descent and lift
-        are reachable and from whose hold a keypose goal is; with ``either_way``, one that
-        also has a goal for the hold turned over, if there is one.
-        Returns (grasp, pre-grasp, its IK, hold, goals)."""
+        are reachable and from whose hold a keypose goal is. Returns (grasp, pre-grasp, its
+        IK, hold, goals)."""
         cfg, world = self.cfg, self._world
         beside = CollisionChecker(self.arm, [o for o in world.obstacles if o.name != "table"],
                                   margin_m=world.margin_m)
-        chosen = None
         for grasp in grasps:
             pre = grasp.copy()
             pre[2, 3] += cfg.pregrasp_height_m
@@ -349,20 +353,9 @@ class YodoPolicy:
             hold = np.linalg.inv(grasp) @ box
             self._hand_T_box = hold
             goals = self._goals(self._attached_world(), down.q)
-            if goals is None:
-                continue
-            if chosen is None:
-                chosen = (grasp, pre, pre_q, hold, goals)
-            if not either_way:
-                break
-            self._hand_T_box = hold @ HALF_TURN
-            if self._goals(self._attached_world(), down.q) is not None:
-                chosen = (grasp, pre, pre_q, hold, goals)
-                self._either_way = True
-                break
-        if chosen is None:
-            raise MotionFailure("planning_failed", "no grasp with a reachable goal")
-        return chosen
+            if goals is not None:
+                return grasp, pre, pre_q, hold, goals
+        raise MotionFailure("planning_failed", "no grasp with a reachable goal")
 
     def _take(self, chosen) -> tuple:
         """Make the chosen grasp: pre-grasp, down, close, lift. Returns its goals."""
@@ -390,6 +383,7 @@ class YodoPolicy:
         picked up (turned as the look left it), let go, and grasp it anew, the first look's
         grasps moved with it."""
         cfg = self.cfg
+        self.polarity_look["grasped_again"] = True
         put = self.arm.fk(self.motion.q)
         put[2, 3] = self._grasped[2, 3]
         moved = put @ np.linalg.inv(self._grasped)  # the look's turn about the vertical
@@ -399,8 +393,7 @@ class YodoPolicy:
         up = put.copy()
         up[2, 3] += cfg.pregrasp_height_m
         self.motion.move_line(up, cfg.speed_m_s)
-        goals = self._take(self._choose_grasp(box, [moved @ g for g in self.look.grasps],
-                                              either_way=False))
+        goals = self._take(self._choose_grasp(box, [moved @ g for g in self.look.grasps]))
         if cfg.tracking:
             again = self._goals(self._attached_world(), self.motion.q)
             if again is not None:
@@ -416,13 +409,11 @@ class YodoPolicy:
         box = tcp @ self._hand_T_box
         if not self._looks_again(box):
             return False
-        axis, centre = box[:3, 2], box[:3, 3]
-        ray = centre - self._world_T_camera[:3, 3]
-        phi = np.arctan2(-ray[1], -ray[0]) - np.arctan2(axis[1], axis[0])
-        phi = (phi + np.pi / 2) % np.pi - np.pi / 2  # an end at the camera, the smaller turn
-        self.polarity_look = dict(seen_deg=self._edge_on_deg(box), either_way=self._either_way,
-                                  turn_deg=None, reached=False,
-                                  upside_down_p=None, turned_over=False)
+        centre = box[:3, 3]
+        phi = end_to_camera_yaw(box, self._world_T_camera[:3, 3])
+        self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turn_deg=None, reached=False,
+                                  points=0, upside_down_p=None, turned_over=False,
+                                  grasped_again=False)
         for turn_rad in (phi, phi - np.copysign(np.pi, phi)):  # the other end, the other way
             turn = np.eye(4)
             turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, turn_rad]).as_matrix()
@@ -436,7 +427,10 @@ class YodoPolicy:
         self._fresh()
         obs = self.cell.observe()
         self.polarity_look["reached"] = True
-        frame = robot_free(obs, self.masker)
+        # Not the robot mask: it took the whole cell in the hand for the hand (its model in front
+        # of the cell's pixels). The box keeps out all of the robot but the pads, at the
+        # cell's middle; the polarity stage reads the ends.
+        frame = obs.frame
         box = self.arm.fk(self.motion.q) @ self._hand_T_box
         front = (frame.depth > 0) & (frame.depth < self.cell.background_depth - 0.003)
         pts_cam, _ = backproject(frame.depth, frame.intrinsics, np.flatnonzero(front.reshape(-1)))
@@ -444,6 +438,7 @@ class YodoPolicy:
         in_box = transform(invert(box) @ world_T_cam, pts_cam)
         half = np.asarray(self.look.start.extents) / 2 + 0.003
         pts_cam = pts_cam[(np.abs(in_box) <= half).all(axis=1)]
+        self.polarity_look["points"] = int(len(pts_cam))
         from yodo.nunocs.infer import NunocsInputError, polarity
 
         try:
