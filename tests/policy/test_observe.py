@@ -52,3 +52,42 @@ def test_a_lying_cylinder_is_recentred_on_its_axis():
     assert T[:3, 2] @ [1.0, 0, 0] > 0.9999  # the polarity is kept
     upright = np.eye(4)  # a gear on its face is left as it is
     assert np.array_equal(centre_on_axis(pts, upright), upright)
+
+
+def test_a_fit_tilted_off_a_face_is_set_upright_and_on_its_top_face():
+    from scipy.spatial.transform import Rotation
+
+    from yodo.policy.observe import upright_on_face
+
+    # A gear on its face: its top face an annulus (r 6-20 mm) 8 mm above the table, its wall.
+    rng = np.random.default_rng(0)
+    centre = np.array([0.45, -0.1, 0.004])
+    r, a = np.sqrt(rng.uniform(0.006 ** 2, 0.02 ** 2, 3000)), rng.uniform(0, 2 * np.pi, 3000)
+    top = centre + np.c_[r * np.cos(a), r * np.sin(a), np.full(3000, 0.004)]
+    h, a = rng.uniform(-0.004, 0.004, 1000), rng.uniform(-np.pi / 2, np.pi / 2, 1000)
+    wall = centre + np.c_[0.02 * np.cos(a), 0.02 * np.sin(a), h]  # the side facing the camera
+    camera = np.array([0.9, -0.1, 0.7])
+    # As a camera samples a surface: its pixels fall denser where it is nearer (1 / d^2).
+    d2 = ((top - camera) ** 2).sum(axis=1)
+    top = top[rng.uniform(size=len(top)) < d2.min() / d2]
+    pts = np.r_[top, wall]
+    pts[:, 2] += rng.normal(0.0, 2e-4, len(pts))  # the sensor's depth noise, about
+    tilted = np.eye(4)
+    tilted[:3, :3] = Rotation.from_euler("x", 10, degrees=True).as_matrix()
+    tilted[:3, 3] = centre + [0.0015, -0.001, 0.0]  # NUNOCS: tilted, and off across the axis
+    T = upright_on_face(tilted, 45.0, pts, camera)
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, 1.0], atol=1e-12)
+    # On the top face's centroid: a fraction of NUNOCS's 1.8 mm (the wall's top rim pulls it).
+    assert np.linalg.norm(T[:2, 3] - centre[:2]) < 4e-4
+    assert T[2, 3] == tilted[2, 3]
+    # Upside down it stays upside down; nearly level it is only turned level.
+    flipped = tilted @ np.diag([1.0, -1.0, -1.0, 1.0])
+    assert upright_on_face(flipped, 45.0, pts, camera)[2, 2] == pytest.approx(-1.0)
+    level = np.eye(4)
+    level[:3, :3] = Rotation.from_euler("y", 2, degrees=True).as_matrix()
+    level[:3, 3] = centre + [0.0002, 0.0, 0.0]
+    np.testing.assert_allclose(upright_on_face(level, 45.0, pts, camera)[:3, 3], level[:3, 3])
+    # A lying cell's axis is nowhere near the vertical: as it was.
+    lying = np.eye(4)
+    lying[:3, :3] = [[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]]
+    np.testing.assert_array_equal(upright_on_face(lying, 45.0, pts, camera), lying)

@@ -101,7 +101,7 @@ def centre_on_axis(points_world: np.ndarray, world_T_box: np.ndarray, *,
 
 def upright_on_face(world_T_box: np.ndarray, within_deg: float, points_world: np.ndarray,
                     camera_xyz: np.ndarray, recentre_deg: float = 4.0,
-                    face_m: float = 0.0015) -> np.ndarray:
+                    face_m: float = 0.0008) -> np.ndarray:
     """world_T_box with its axis (z) turned onto the vertical, about the box's centre, where it
     is within ``within_deg`` of it (either way up): an object at rest on the table whose axis
     is nearer the table's normal than the table stands on one of its faces. NUNOCS tilted
@@ -110,8 +110,10 @@ def upright_on_face(world_T_box: np.ndarray, within_deg: float, points_world: np
     A fit tilted by more than ``recentre_deg`` has its centre off across the axis as well
     (gear6: 0.6-1.2 mm): the axis is then put through the centroid of the top face (the points
     within ``face_m`` of the highest, each weighted by its pixel's footprint, the square of its
-    distance to the camera), which was 0.41 mm off where NUNOCS's own was 0.18 (median, 14
-    level fits)."""
+    distance to the camera). On gear6's five starts that was 0.04-0.48 mm (median 0.20) where
+    NUNOCS's was 0.62-1.24; 1.5 mm of face took in the top of the wall (median 0.36). A level
+    fit keeps NUNOCS's centre, which is better there (gear1, gear4: 0.04-0.32 mm against the
+    face's 0.12-0.42)."""
     T = np.array(world_T_box, np.float64)
     z = T[:3, 2]
     tilt = np.degrees(np.arccos(min(1.0, abs(z[2]))))
