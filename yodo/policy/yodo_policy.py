@@ -101,6 +101,9 @@ class YodoPolicyConfig:
     # all right (docs/trials.md). The hand turns the lifted cell about the vertical until an
     # end faces the camera, and the polarity stage judges that view. None: no second look.
     polarity_look_deg: Optional[float] = 60.0
+    # Fewer of the cell's points in that view than this is no view of it: 94-101 gave wrong
+    # answers, 700-1060 right ones.
+    polarity_look_points: int = 200
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -403,57 +406,58 @@ class YodoPolicy:
     def _look_at_the_ends(self) -> bool:
         """The second look at a lifted cell's ends (``polarity_look_deg``); whether it turned the
         hold over. The cell is turned about the vertical through its centre, the smaller way that
-        points an end at the camera, where the hand can go straight there."""
+        points an end at the camera, where the hand can go straight there; where the arm then
+        hides the cell (fewer than ``polarity_look_points`` of its points in view), the other
+        end is turned to the camera."""
         cfg, m = self.cfg, self.models
         tcp = self.arm.fk(self.motion.q)
         box = tcp @ self._hand_T_box
         if not self._looks_again(box):
             return False
+        from yodo.nunocs.infer import polarity
+
         centre = box[:3, 3]
         phi = end_to_camera_yaw(box, self._world_T_camera[:3, 3])
-        self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turn_deg=None, reached=False,
-                                  points=0, upside_down_p=None, turned_over=False,
-                                  grasped_again=False)
+        look = self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turns_deg=[], points=[],
+                                         upside_down_p=None, turned_over=False, grasped_again=False)
         for turn_rad in (phi, phi - np.copysign(np.pi, phi)):  # the other end, the other way
             turn = np.eye(4)
             turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, turn_rad]).as_matrix()
             turn[:3, 3] = centre - turn[:3, :3] @ centre
-            if self.motion.line_reachable(self.motion.q, turn @ tcp, cfg.speed_m_s):
+            if not self.motion.line_reachable(self.motion.q, turn @ tcp, cfg.speed_m_s):
+                continue
+            self.motion.move_line(turn @ tcp, cfg.speed_m_s)
+            self._fresh()
+            box_now = self.arm.fk(self.motion.q) @ self._hand_T_box
+            pts, camera_T_box = self._in_box(self.cell.observe(), box_now)
+            look["turns_deg"].append(float(np.degrees(turn_rad)))
+            look["points"].append(int(len(pts)))
+            if len(pts) >= cfg.polarity_look_points:
                 break
         else:
             return False
-        self.polarity_look["turn_deg"] = float(np.degrees(turn_rad))
-        self.motion.move_line(turn @ tcp, cfg.speed_m_s)
-        self._fresh()
-        obs = self.cell.observe()
-        self.polarity_look["reached"] = True
-        # Not the robot mask: it took the whole cell in the hand for the hand (its model in front
-        # of the cell's pixels). The box keeps out all of the robot but the pads, at the
-        # cell's middle; the polarity stage reads the ends.
-        frame = obs.frame
-        box = self.arm.fk(self.motion.q) @ self._hand_T_box
-        front = (frame.depth > 0) & (frame.depth < self.cell.background_depth - 0.003)
-        pts_cam, _ = backproject(frame.depth, frame.intrinsics, np.flatnonzero(front.reshape(-1)))
-        world_T_cam = np.asarray(frame.world_T_camera, np.float64)
-        in_box = transform(invert(box) @ world_T_cam, pts_cam)
-        half = np.asarray(self.look.start.extents) / 2 + 0.003
-        pts_cam = pts_cam[(np.abs(in_box) <= half).all(axis=1)]
-        self.polarity_look["points"] = int(len(pts_cam))
-        from yodo.nunocs.infer import NunocsInputError, polarity
-
-        try:
-            p = polarity(m.nunocs, pts_cam, invert(world_T_cam) @ box, self.look.start.extents)
-        except NunocsInputError:  # too few of its points in view: the first look stands
-            return False
-        self.polarity_look["upside_down_p"] = p
+        p = look["upside_down_p"] = polarity(m.nunocs, pts, camera_T_box, self.look.start.extents)
         # The second look overrules the first only where it is surer (the two as independent
         # evidence: their odds multiply).
         first = self.look.start.pose.upside_down_p
         if p <= max(first, 1.0 - first):
             return False
         self._turn_over()
-        self.polarity_look["turned_over"] = True
+        look["turned_over"] = True
         return True
+
+    def _in_box(self, obs: Observation, world_T_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(The frame's points in front of the background and inside the box, 3 mm to spare,
+        camera frame; camera_T_box). Not the robot mask: it took the whole cell in the hand for
+        the hand. The box keeps out all of the robot but the pads, at the cell's middle; the
+        polarity stage reads the ends."""
+        frame = obs.frame
+        front = (frame.depth > 0) & (frame.depth < self.cell.background_depth - 0.003)
+        pts, _ = backproject(frame.depth, frame.intrinsics, np.flatnonzero(front.reshape(-1)))
+        camera_T_box = invert(np.asarray(frame.world_T_camera, np.float64)) @ world_T_box
+        in_box = transform(invert(camera_T_box), pts)
+        half = np.asarray(self.look.start.extents) / 2 + 0.003
+        return pts[(np.abs(in_box) <= half).all(axis=1)], camera_T_box
 
     def _edge_on_deg(self, world_T_box: np.ndarray) -> float:
         """The angle between a box's axis and the camera's ray to it (90: its ends edge on)."""
