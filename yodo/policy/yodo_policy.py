@@ -91,6 +91,10 @@ class YodoPolicyConfig:
     # smaller ones are within its error (0.4-0.6 mm across a gear at the keypose).
     hold_deadband_m: float = 0.001
     hold_deadband_deg: float = 2.0
+    # A change of the hold past this is the tracker's, not the object's: it is dropped for the
+    # trial and the hold goes back to the one it moved from (docs/trials.md).
+    hold_max_shift_m: float = 0.01
+    hold_max_tilt_deg: float = 20.0
     # Ours: once the fingers have closed, the object's centre along the closing axis is midway
     # between the pads (the fingers' joint states; every grasp is across the object's middle).
     # The tracker's change there is within its error; the fingers' is not (docs/trials.md).
@@ -171,6 +175,7 @@ class YodoPolicy:
         self._reference = None  # (the hold then, the tracker's hold then): see _refer
         self._pending = []  # tracker results not yet usable: (ready time, hold)
         self._turned = np.eye(4)  # the tracker's box to the policy's: a half turn once the look turns the cell over
+        self._tracker_dropped_s = None  # when a change of hold past belief ended the tracking
         self.polarity_look = None  # what the second look at a cell's ends saw (the trial records it)
         self._next_frame_s = 0.0
         self._now = 0.0
@@ -185,9 +190,23 @@ class YodoPolicy:
             if hold is not None:
                 self._seen = hold
                 if self._reference is not None:
-                    self._hand_T_box = self._moved_hold(*self._reference, hold)
+                    self._follow(hold)
         if self._tracker is not None and self._now >= self._next_frame_s - 1e-9:
             self._track()
+
+    def _follow(self, seen: np.ndarray) -> None:
+        """The hold the policy acts on moved as the tracker's (``_moved_hold``), unless the
+        tracker's change is past what a held object does (``hold_max_*``): then the tracker is
+        done with for the trial, and the hold is the one it moved from."""
+        cfg = self.cfg
+        base = self._reference[0]
+        moved = self._moved_hold(*self._reference, seen)
+        tilt = np.degrees(np.arccos(np.clip(base[:3, 2] @ moved[:3, 2], -1.0, 1.0)))
+        if np.linalg.norm(moved[:3, 3] - base[:3, 3]) > cfg.hold_max_shift_m or tilt > cfg.hold_max_tilt_deg:
+            self._hand_T_box, self._reference, self._tracker_dropped_s = base, None, self._now
+            self._tracker = None
+            return
+        self._hand_T_box = moved
 
     def _moved_hold(self, base: np.ndarray, seen_then: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """The hold base moved as the tracker's hold moved from seen_then to seen, where the
