@@ -467,9 +467,9 @@ class YodoPolicy:
 
     def _in_box(self, obs: Observation, world_T_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(The frame's points in front of the background and inside the box, 3 mm to spare,
-        camera frame; camera_T_box). Not the robot mask: it took the whole cell in the hand for
-        the hand. The box keeps out all of the robot but the pads, at the cell's middle; the
-        polarity stage reads the ends."""
+        camera frame; camera_T_box). The box keeps out all of the robot but the pads, at the
+        cell's middle, and the polarity stage reads the ends: the robot mask would take 8 % of
+        the cell's points besides (four looks: 665-983 of 730-1062)."""
         frame = obs.frame
         front = (frame.depth > 0) & (frame.depth < self.cell.background_depth - 0.003)
         pts, _ = backproject(frame.depth, frame.intrinsics, np.flatnonzero(front.reshape(-1)))
