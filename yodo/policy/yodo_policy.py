@@ -45,7 +45,7 @@ from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
 from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
 from yodo.policy.first_look import FirstLook, first_look
-from yodo.policy.observe import ObserveConfig
+from yodo.policy.observe import ObserveConfig, robot_free
 from yodo.policy.reprojection import DemoTrajectory
 from yodo.robot.cell_urdf import GripperSpec
 from yodo.robot.collision import CollisionChecker, Obstacle, obstacles_from
@@ -108,6 +108,7 @@ class YodoPolicyConfig:
     # Fewer of the cell's points in that view than this is no view of it: 94-101 gave wrong
     # answers, 700-1060 right ones.
     polarity_look_points: int = 200
+    polarity_look_axis_deg: float = 20.0
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -427,19 +428,25 @@ class YodoPolicy:
         hold over. The cell is turned about the vertical through its centre, the smaller way that
         points an end at the camera, where the hand can go straight there; where the arm then
         hides the cell (fewer than ``polarity_look_points`` of its points in view), the other
-        end is turned to the camera."""
+        end is turned to the camera, then each end part of the way. NUNOCS sees the new view
+        afresh; its axis must agree with the hold's to within ``polarity_look_axis_deg``, and
+        its polarity overrules the first look's only where it is surer (the two views as
+        independent evidence: their odds multiply)."""
         cfg, m = self.cfg, self.models
         tcp = self.arm.fk(self.motion.q)
         box = tcp @ self._hand_T_box
         if not self._looks_again(box):
             return False
-        from yodo.nunocs.infer import polarity
+        from yodo.nunocs.infer import NunocsFitError, NunocsInputError, predict
 
         centre = box[:3, 3]
         phi = end_to_camera_yaw(box, self._world_T_camera[:3, 3])
         look = self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turns_deg=[], points=[],
-                                         upside_down_p=None, turned_over=False, grasped_again=False)
-        for turn_rad in (phi, phi - np.copysign(np.pi, phi)):  # the other end, the other way
+                                         axis_deg=None, upside_down_p=None, turned_over=False,
+                                         grasped_again=False)
+        other = phi - np.copysign(np.pi, phi)  # the other end, the other way
+        # Then each of them part of the way: an end within some 35 degrees of facing the camera.
+        for turn_rad in (phi, other, 0.6 * phi, 0.6 * other):
             turn = np.eye(4)
             turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, turn_rad]).as_matrix()
             turn[:3, 3] = centre - turn[:3, :3] @ centre
@@ -448,16 +455,25 @@ class YodoPolicy:
             self.motion.move_line(turn @ tcp, cfg.speed_m_s)
             self._fresh()
             box_now = self.arm.fk(self.motion.q) @ self._hand_T_box
-            pts, camera_T_box = self._in_box(self.cell.observe(), box_now)
+            pts, camera_T_box = self._near_hold(self.cell.observe(), box_now)
             look["turns_deg"].append(float(np.degrees(turn_rad)))
             look["points"].append(int(len(pts)))
             if len(pts) >= cfg.polarity_look_points:
                 break
         else:
             return False
-        p = look["upside_down_p"] = polarity(m.nunocs, pts, camera_T_box, self.look.start.extents)
-        # The second look overrules the first only where it is surer (the two as independent
-        # evidence: their odds multiply).
+        try:
+            seen = predict(m.nunocs, pts)
+        except (NunocsInputError, NunocsFitError):
+            return False
+        along = float(seen.R[:, 2] @ camera_T_box[:3, 2])
+        look["axis_deg"] = float(np.degrees(np.arccos(min(1.0, abs(along)))))
+        if look["axis_deg"] > cfg.polarity_look_axis_deg:  # not the same cell's axis: no word
+            return False
+        # P(the hold is upside down), as this view says: NUNOCS's confidence in its own up,
+        # against the hold's up or with it.
+        confidence = max(seen.upside_down_p, 1.0 - seen.upside_down_p)
+        p = look["upside_down_p"] = confidence if along < 0 else 1.0 - confidence
         first = self.look.start.pose.upside_down_p
         if p <= max(first, 1.0 - first):
             return False
@@ -465,17 +481,16 @@ class YodoPolicy:
         look["turned_over"] = True
         return True
 
-    def _in_box(self, obs: Observation, world_T_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(The frame's points in front of the background and inside the box, 3 mm to spare,
-        camera frame; camera_T_box). The box keeps out all of the robot but the pads, at the
-        cell's middle, and the polarity stage reads the ends: the robot mask would take 8 % of
-        the cell's points besides (four looks: 665-983 of 730-1062)."""
-        frame = obs.frame
-        front = (frame.depth > 0) & (frame.depth < self.cell.background_depth - 0.003)
+    def _near_hold(self, obs: Observation, world_T_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(The robot-free frame's points in front of the background within 10 mm of the held
+        box, camera frame; camera_T_box): the cell in the hand, for NUNOCS to see afresh."""
+        frame = robot_free(obs, self.masker)
+        bg = self.cell.background_depth
+        front = (frame.depth > 0) & ((bg <= 0) | (frame.depth < bg - 0.003))  # bg 0: no return
         pts, _ = backproject(frame.depth, frame.intrinsics, np.flatnonzero(front.reshape(-1)))
         camera_T_box = invert(np.asarray(frame.world_T_camera, np.float64)) @ world_T_box
         in_box = transform(invert(camera_T_box), pts)
-        half = np.asarray(self.look.start.extents) / 2 + 0.003
+        half = np.asarray(self.look.start.extents) / 2 + 0.01
         return pts[(np.abs(in_box) <= half).all(axis=1)], camera_T_box
 
     def _edge_on_deg(self, world_T_box: np.ndarray) -> float:
