@@ -4,7 +4,10 @@ the tracker off (Ours-no-tracking).
 1. First look (``first_look``): the start estimate, the receptacle's pose, the virtual target
    trajectory in the world, task-relevant grasps and the planning world, from one frame.
 2. Grasp: the first candidate whose pre-grasp, descent and lift are reachable and from whose
-   expected hold a keypose goal is reachable; close, lift.
+   expected hold a keypose goal is reachable; close, lift. A lying cell whose ends the first
+   look saw edge on is turned in the hand until an end faces the camera and looked at again
+   (``_look_at_the_ends``); turned over, it is set down and grasped anew where its grasp has no
+   goal the other way round.
 3. In-hand pose: the pre-grasp estimate carried by the hand. Ours moves it by the tracker's
    change of the hold (started on the first frame's mask and pose) across the closing of the
    fingers and from the keypose on, where that change exceeds the tracker's own error
