@@ -18,8 +18,10 @@ from tests.test_pipeline_smoke import SNAKEMAKE, _env, copy_workflow
 TARGET = "results/smoke/trials/paper/ours/gear_insertion/5.0_open.jsonl"
 COMMAND = [*SNAKEMAKE, TARGET, "--cores", "1", "--configfile", "conf/pipeline/smoke.yaml"]
 # Where each kill strikes: the job's log has appeared, its benchmark (written when it ends) not.
+# The smoke's one gear trial ran whole in under 6 s on a fast host (2026-12-24): 2 s is inside
+# its start-up (the imports alone take longer) wherever it runs.
 KILL_POINTS = [("datagen", "gear", 3.0), ("train_nunocs", "gear", 2.0),
-               ("trials", "paper/ours/gear_insertion_5.0_open", 6.0)]
+               ("trials", "paper/ours/gear_insertion_5.0_open", 2.0)]
 
 
 def _without_wall_times(record):
