@@ -512,13 +512,12 @@ class YodoPolicy:
 
     def _turn_over(self) -> None:
         """The hold the policy acts on (and the tracker's, from now on) turned over end for end."""
-        half_turn = HALF_TURN
-        self._hand_T_box = self._hand_T_box @ half_turn
-        self._carried = self._carried @ half_turn
-        self._turned = self._turned @ half_turn
+        self._hand_T_box = self._hand_T_box @ HALF_TURN
+        self._carried = self._carried @ HALF_TURN
+        self._turned = self._turned @ HALF_TURN
         if self._seen is not None:
-            self._seen = self._seen @ half_turn
-        self._pending = [(t, None if h is None else h @ half_turn) for t, h in self._pending]
+            self._seen = self._seen @ HALF_TURN
+        self._pending = [(t, None if h is None else h @ HALF_TURN) for t, h in self._pending]
 
     def _centre_between_fingers(self) -> None:
         """The hold moved along the closing axis (the TCP's y) to midway between the pads."""
