@@ -165,8 +165,8 @@ def _fold_z(out: dict[str, torch.Tensor], cfg: NunocsConfig):
 @torch.no_grad()
 def polarity(model: NunocsModel, cloud, camera_T_box: np.ndarray, extents) -> float | None:
     """The polarity stage's P(the box at camera_T_box is upside down), for a cloud of the object
-    (camera frame, metres) and a box pose from anywhere: the 9D fit's, or a hold carried by the
-    hand into another view. None for a category without an up."""
+    (camera frame, metres) and a box pose (``predict`` passes its 9D fit's). None for a
+    category without an up."""
     if model.polarity is None:
         return None
     view, _ = _clean(cloud, model.cfg, limit=model.cfg.polarity_points)
