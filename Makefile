@@ -12,8 +12,10 @@ export PATH := $(BIN):$(PATH)
 
 .PHONY: reproduce test report publish install system-deps clean-results
 
+# The whole DAG, then its HTML report (results/report.html; `make report` opens it in a browser).
 reproduce: install
 	snakemake --cores $(CORES)
+	snakemake --cores $(CORES) --report results/report.html
 
 test: install
 	pytest
