@@ -72,3 +72,26 @@ def test_the_look_turns_the_hold_and_the_trackers_box_over_together():
     assert policy._pending[1][1] is None
     np.testing.assert_allclose(policy._turned, flip)  # the tracker's results from now on
     np.testing.assert_allclose(policy._hand_T_box[:3, 3], hold[:3, 3])  # the same place
+
+
+def test_the_second_look_tries_each_end_in_place_then_higher_and_nearer_the_camera():
+    policy = _policy(None, look_shift_m=0.1)
+    camera = np.array([1.05, 0.0, 0.75])
+    policy._world_T_camera = np.eye(4)
+    policy._world_T_camera[:3, 3] = camera
+    box = np.eye(4)
+    box[:3, 3] = [0.5, -0.3, 0.09]
+    moves = list(policy._look_moves(box, 0.4))
+    turns = [t for t, _ in moves]
+    assert turns == [0.4] * 4 + [0.4 - np.pi] * 4 + [0.24, 0.6 * (0.4 - np.pi)]
+    np.testing.assert_array_equal(moves[0][1], 0.0)  # in place first
+    towards = (camera - box[:3, 3])[:2] / np.linalg.norm((camera - box[:3, 3])[:2])
+    for _, shift in moves[:8]:
+        assert np.linalg.norm(shift) <= 0.1 * np.sqrt(2) + 1e-12
+        assert shift[2] >= 0.0  # never lower
+        horizontal = shift[:2]
+        if np.linalg.norm(horizontal) > 0:  # only ever towards the camera
+            np.testing.assert_allclose(horizontal / np.linalg.norm(horizontal), towards)
+    assert len({tuple(s) for _, s in moves[:4]}) == 4
+    for _, shift in moves[8:]:
+        np.testing.assert_array_equal(shift, 0.0)

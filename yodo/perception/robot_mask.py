@@ -101,3 +101,34 @@ class RobotMasker:
         out[v0:v1 + 1, u0:u1 + 1] = robot
         return out
 
+    def in_view(self, intrinsics, world_T_camera, arm_q, opening_m: float,
+                mesh_world) -> int:
+        """How many pixels of a mesh (trimesh, world frame) the camera would see with the robot
+        at arm_q: the mesh ray-cast alone, then the pixels this mask would take out of that
+        depth. Before moving there: whether a pose shows what is in the hand."""
+        K = intrinsics
+        cam = transform(invert(np.asarray(world_T_camera, np.float64)),
+                        np.asarray(mesh_world.vertices, np.float64))
+        if cam[:, 2].min() <= 0.05:
+            return 0
+        uv = project(cam, K)
+        u0, v0 = np.maximum(np.floor(uv.min(0)).astype(int), 0)
+        u1, v1 = np.minimum(np.ceil(uv.max(0)).astype(int), [K.width - 1, K.height - 1])
+        if u1 < u0 or v1 < v0:
+            return 0
+        scene = o3d.t.geometry.RaycastingScene(nthreads=NTHREADS)
+        scene.add_triangles(o3d.core.Tensor(cam.astype(np.float32)),
+                            o3d.core.Tensor(np.asarray(mesh_world.faces, np.uint32)))
+        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+        rays = np.zeros((uu.size, 6), np.float32)
+        rays[:, 3] = (uu.ravel() - K.cx) / K.fx
+        rays[:, 4] = (vv.ravel() - K.cy) / K.fy
+        rays[:, 5] = 1.0
+        z = scene.cast_rays(o3d.core.Tensor(rays), nthreads=NTHREADS)["t_hit"].numpy()
+        depth = np.zeros((K.height, K.width), np.float32)
+        depth[vv.ravel(), uu.ravel()] = np.where(np.isfinite(z), z, 0.0)
+        frame = Frame(np.zeros_like(depth), depth, np.zeros(depth.shape, np.int32), K,
+                      np.asarray(world_T_camera, np.float64))
+        robot = self.mask(frame, arm_q, opening_m, (u0, v0, u1, v1))
+        return int(((depth > 0) & ~robot).sum())
+

@@ -134,17 +134,21 @@ class ArmMotion:
 
     def line_reachable(self, q, world_T_tcp, speed: float) -> bool:
         """Whether ``move_line`` from joints q would get to world_T_tcp (it sends nothing)."""
+        return self.line_end(q, world_T_tcp, speed) is not None
+
+    def line_end(self, q, world_T_tcp, speed: float) -> np.ndarray | None:
+        """The joints ``move_line`` from q would end at (None: it would not get there); it
+        sends nothing."""
         _, knots = self._line_knots(q, world_T_tcp, speed)
         for target in knots:
             res = self.ik(target, q, config=LINE_KNOT_IK)
             if not res.success:
                 try:
-                    self._joint_space_end(world_T_tcp, q)
+                    return self._joint_space_end(world_T_tcp, q)
                 except MotionFailure:
-                    return False
-                return True
+                    return None
             q = res.q
-        return True
+        return np.asarray(q, np.float64)
 
     def _line_knots(self, q, world_T_tcp, speed: float) -> tuple[int, list[np.ndarray]]:
         """(control steps, knot poses) of the straight line from FK(q) to world_T_tcp."""

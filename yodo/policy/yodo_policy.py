@@ -112,6 +112,9 @@ class YodoPolicyConfig:
     # answers, 700-1060 right ones.
     polarity_look_points: int = 200
     polarity_look_axis_deg: float = 20.0
+    # Where the arm would hide the turned cell, the hand also tries it this much higher and
+    # nearer the camera (_look_moves).
+    look_shift_m: float = 0.1
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
     anchor_transfer: str = "box"
@@ -261,6 +264,7 @@ class YodoPolicy:
         self._next_frame_s = self._now + 1.0 / cfg.camera_rate_hz
         self.look = look = self._first_look(obs)
         self._world_T_camera = np.asarray(obs.frame.world_T_camera, np.float64)  # the calibration
+        self._intrinsics = obs.frame.intrinsics
         if cfg.tracking:
             self._tracker = CellTracker(cfg.tracking_cfg, background_depth=self.cell.background_depth,
                                         spec=self.spec)
@@ -410,9 +414,11 @@ class YodoPolicy:
         grasps moved with it."""
         cfg = self.cfg
         self.polarity_look["grasped_again"] = True
-        put = self.arm.fk(self.motion.q)
-        put[2, 3] = self._grasped[2, 3]
-        moved = put @ np.linalg.inv(self._grasped)  # the look's turn about the vertical
+        put = self._look_turn @ self._grasped  # where it was lifted from, turned as the look left it
+        above = put.copy()
+        above[2, 3] = self.arm.fk(self.motion.q)[2, 3]
+        moved = self._look_turn
+        self.motion.move_line(above, cfg.speed_m_s)
         self.motion.move_line(put, cfg.insert_speed_m_s)
         self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
         box = put @ self._hand_T_box
@@ -429,9 +435,10 @@ class YodoPolicy:
     def _look_at_the_ends(self) -> bool:
         """The second look at a lifted cell's ends (``polarity_look_deg``); whether it turned the
         hold over. The cell is turned about the vertical through its centre, the smaller way that
-        points an end at the camera, where the hand can go straight there; where the arm then
-        hides the cell (fewer than ``polarity_look_points`` of its points in view), the other
-        end is turned to the camera, then each end part of the way. NUNOCS sees the new view
+        points an end at the camera, where the hand can go straight there and where the arm,
+        posed there by the kinematics, would leave ``polarity_look_points`` of the cell's pixels
+        in view; else moved higher or nearer the camera, then the other end turned to the
+        camera, then each end part of the way (``_look_moves``). NUNOCS sees the new view
         afresh; its axis must agree with the hold's to within ``polarity_look_axis_deg``, and
         its polarity overrules the first look's only where it is surer (the two views as
         independent evidence: their odds multiply)."""
@@ -444,22 +451,29 @@ class YodoPolicy:
 
         centre = box[:3, 3]
         phi = end_to_camera_yaw(box, self._world_T_camera[:3, 3])
-        look = self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turns_deg=[], points=[],
-                                         axis_deg=None, upside_down_p=None, turned_over=False,
-                                         grasped_again=False)
-        other = phi - np.copysign(np.pi, phi)  # the other end, the other way
-        # Then each of them part of the way: an end within some 35 degrees of facing the camera.
-        for turn_rad in (phi, other, 0.6 * phi, 0.6 * other):
+        look = self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turns_deg=[], shifts_m=[],
+                                         points=[], axis_deg=None, upside_down_p=None,
+                                         turned_over=False, grasped_again=False)
+        opening = float(np.mean(self.look.start.extents[:2]))  # the fingers closed on the cell
+        for turn_rad, shift in self._look_moves(box, phi):
             turn = np.eye(4)
             turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, turn_rad]).as_matrix()
             turn[:3, 3] = centre - turn[:3, :3] @ centre
-            if not self.motion.line_reachable(self.motion.q, turn @ tcp, cfg.speed_m_s):
+            moved = turn.copy()
+            moved[:3, 3] += shift
+            q_end = self.motion.line_end(self.motion.q, moved @ tcp, cfg.speed_m_s)
+            # Where the arm would hide the cell, the hand does not go (the kinematics say so).
+            if q_end is None or self.masker.in_view(
+                    self._intrinsics, self._world_T_camera, q_end, opening,
+                    self._cell_mesh(moved @ box)) < cfg.polarity_look_points:
                 continue
-            self.motion.move_line(turn @ tcp, cfg.speed_m_s)
+            self.motion.move_line(moved @ tcp, cfg.speed_m_s)
+            self._look_turn = turn
             self._fresh()
             box_now = self.arm.fk(self.motion.q) @ self._hand_T_box
             pts, camera_T_box = self._near_hold(self.cell.observe(), box_now)
             look["turns_deg"].append(float(np.degrees(turn_rad)))
+            look["shifts_m"].append([float(x) for x in shift])
             look["points"].append(int(len(pts)))
             if len(pts) >= cfg.polarity_look_points:
                 break
@@ -483,6 +497,30 @@ class YodoPolicy:
         self._turn_over()
         look["turned_over"] = True
         return True
+
+    def _look_moves(self, box: np.ndarray, phi: float):
+        """The second look's moves of the lifted cell, in the order tried: (turn about the
+        vertical through its centre, shift): an end turned to the camera the smaller way, then
+        the other end the other way, each where it is or moved by ``look_shifts_m`` (the arm
+        between the camera and the cell: 0 of its points in view, twice, in one standing
+        trial), then each end part of the way (some 35 degrees short of facing the camera)."""
+        cam = self._world_T_camera[:3, 3] - box[:3, 3]
+        towards = np.array([cam[0], cam[1], 0.0]) / max(np.linalg.norm(cam[:2]), 1e-9)
+        d = self.cfg.look_shift_m
+        shifts = [np.zeros(3), np.array([0.0, 0.0, d]), d * towards,
+                  d * towards + np.array([0.0, 0.0, d])]
+        other = phi - np.copysign(np.pi, phi)  # the other end, the other way
+        for turn in (phi, other):
+            for shift in shifts:
+                yield turn, shift
+        for turn in (0.6 * phi, 0.6 * other):
+            yield turn, shifts[0]
+
+    def _cell_mesh(self, world_T_box: np.ndarray) -> trimesh.Trimesh:
+        """The cylinder of the first look's box extents at world_T_box (its axis z)."""
+        e = np.asarray(self.look.start.extents, np.float64)
+        return trimesh.creation.cylinder(radius=float(e[:2].mean()) / 2, height=float(e[2]),
+                                         sections=24, transform=world_T_box)
 
     def _near_hold(self, obs: Observation, world_T_box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(The robot-free frame's points in front of the background within 10 mm of the held
