@@ -33,25 +33,31 @@ def test_the_first_look_finds_the_test_object_alone(assets_dir, task, instance):
         env.close()
 
 
-def test_a_lying_cylinder_is_recentred_on_its_axis():
+@pytest.mark.parametrize("radius, length", [(0.007, 0.05), (0.017, 0.0615)])
+def test_a_cell_on_its_side_is_put_on_its_axis_level(radius, length):
     import numpy as np
+    from scipy.spatial.transform import Rotation
 
-    from yodo.policy.observe import centre_on_axis
+    from yodo.policy.observe import on_its_side
 
-    # The upper half of a lying cylinder (r 7 mm, 50 mm along x), its axis 7 mm above the table.
+    # The upper half of a cell lying on its side along x, its axis a radius above the table,
+    # with a little noise; a short fat one (L/d 1.8) as well as a thin one.
     rng = np.random.default_rng(0)
-    s = rng.uniform(-0.025, 0.025, 4000)
+    s = rng.uniform(-length / 2, length / 2, 4000)
     a = rng.uniform(0.0, np.pi, 4000)
-    axis_at = np.array([0.5, 0.1, 0.007])
-    pts = axis_at + np.c_[s, 0.007 * np.cos(a), 0.007 * np.sin(a)]
+    axis_at = np.array([0.5, 0.1, radius])
+    pts = axis_at + np.c_[s, radius * np.cos(a), radius * np.sin(a)] + rng.normal(0, 2e-4, (4000, 3))
     guess = np.eye(4)
-    guess[:3, :3] = [[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]]  # z along the cell, the world x
-    guess[:3, 3] = axis_at + [0.002, 0.0025, 0.002]  # NUNOCS: millimetres off, towards the top
-    T = centre_on_axis(pts, guess)
-    assert np.linalg.norm(T[:3, 3] - axis_at) < 1e-4
-    assert T[:3, 2] @ [1.0, 0, 0] > 0.9999  # the polarity is kept
+    # z along the cell (the world x), NUNOCS millimetres off towards the top and 8 degrees off
+    guess[:3, :3] = Rotation.from_euler("yz", [5.0, 6.0], degrees=True).as_matrix() @ np.array(
+        [[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+    guess[:3, 3] = axis_at + [0.002, 0.0025, 0.002]
+    T = on_its_side(pts, guess)
+    assert np.linalg.norm(T[:3, 3] - axis_at) < 2e-4
+    assert np.degrees(np.arccos(T[:3, 2] @ [1.0, 0, 0])) < 0.2  # level, along the cell, the polarity kept
+    np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
     upright = np.eye(4)  # a gear on its face is left as it is
-    assert np.array_equal(centre_on_axis(pts, upright), upright)
+    assert np.array_equal(on_its_side(pts, upright), upright)
 
 
 def test_a_fit_tilted_off_a_face_is_set_upright_and_on_its_top_face():

@@ -30,9 +30,9 @@ class ObserveConfig:
     max_object_height_m: float = 0.07
     robot_front_tol_m: float = 0.001
     robot_margin_m: float = 0.001
-    # Re-centre NUNOCS's box of a lying object on its axis from the observed points
-    # (``centre_on_axis``).
-    centre_on_axis: bool = True
+    # Put NUNOCS's box of an object lying on its side on the axis that its points show, level
+    # (``on_its_side``).
+    on_its_side: bool = True
     # A solid of revolution whose estimated axis is this near the vertical rests on a face: its
     # axis is set vertical, about the box's centre (``upright_on_face``). None: as NUNOCS has it.
     upright_within_deg: Optional[float] = 45.0
@@ -59,43 +59,58 @@ def robot_free(obs: Observation, masker) -> Frame:
                  frame.segmentation, K, frame.world_T_camera, frame.timestamp_s)
 
 
-def centre_on_axis(points_world: np.ndarray, world_T_box: np.ndarray, *,
-                   lying_deg: float = 20.0, wall_fraction: float = 0.6) -> np.ndarray:
-    """world_T_box moved onto the axis of a lying solid of revolution as its points show it.
+def on_its_side(points_world: np.ndarray, world_T_box: np.ndarray, *, lying_deg: float = 20.0,
+                wall_fraction: float = 0.6, loss_m: float = 5e-4) -> np.ndarray:
+    """world_T_box put on the axis of a solid of revolution lying on its side, as its points
+    show it: a cylinder fitted to the wall's points, its axis level (a cell on its side lies on
+    its body: its axis is parallel to the table).
 
     Every instance of the categories is a solid of revolution about its z (the NUNOCS
     symmetry). Of a cell on its side the camera sees the upper half of its cylinder, and NUNOCS
-    puts the axis 2.2 mm (median; p90 3.6 mm) off across it, towards what it sees. The axis
-    is where a circle fitted to the wall's points in the cross-section plane has its centre
-    (the points of the middle ``wall_fraction`` of the length: the ends and the nub are no
-    wall); along it, the centre is midway between the points' extremes. A gear on its face is
-    left as NUNOCS has it: the centroid of its top face, weighted by pixel area, was 0.41 mm
-    off its axis (median, 14 cell starts) where NUNOCS is 0.18.
+    puts the axis 2.2 mm (median; p90 3.6 mm) off across it, towards what it sees, and tilts the
+    fat, short cells' axes by 6-8 degrees (median; up to 14). The fit (robust least squares of
+    the points' distance from a level axis against a radius: the axis' yaw and place, the
+    radius) takes the points of the middle ``wall_fraction`` of the length (the ends and the nub
+    are no wall), twice, the second time along the first fit's axis; along the axis, the centre
+    is midway between the points' extremes; the polarity is NUNOCS's. An upright object (a gear
+    on its face) is left as NUNOCS has it.
     """
+    from scipy.optimize import least_squares
+
     T = np.array(world_T_box, np.float64)
     axis, c = T[:3, 2], T[:3, 3]
     if abs(axis[2]) > np.sin(np.radians(lying_deg)):
         return T
     pts = np.asarray(points_world, np.float64)
-    s = (pts - c) @ axis
+
+    def level(yaw):
+        return np.array([np.cos(yaw), np.sin(yaw), 0.0])
+
+    def residuals(x, wall):  # x: yaw, a point of the axis (3), radius
+        d = wall - x[1:4]
+        u = level(x[0])
+        return np.linalg.norm(d - np.outer(d @ u, u), axis=1) - x[4]
+
+    x = np.r_[np.arctan2(axis[1], axis[0]), c, 0.0]
+    for _ in range(2):
+        u = level(x[0])
+        s = (pts - x[1:4]) @ u
+        lo, hi = np.percentile(s, [0.5, 99.5])
+        wall = pts[np.abs(s - (lo + hi) / 2) < wall_fraction * (hi - lo) / 2]
+        if len(wall) < 20:
+            return T
+        if x[4] == 0.0:  # the radius to start from: half the wall's width across
+            x[4] = max(1e-3, np.ptp(wall @ np.cross([0.0, 0.0, 1.0], u)) / 2)
+        x = least_squares(residuals, x, args=(wall,), loss="soft_l1", f_scale=loss_m,
+                          x_scale=[0.01, 1e-3, 1e-3, 1e-3, 1e-3]).x
+    u = level(x[0])
+    u = u if u @ axis >= 0 else -u
+    s = (pts - x[1:4]) @ u
     lo, hi = np.percentile(s, [0.5, 99.5])
-    mid = (lo + hi) / 2
-    wall = pts[np.abs(s - mid) < wall_fraction * (hi - lo) / 2]
-    if len(wall) < 20:
-        return T
-    # The axis' direction: the wall's principal direction (its sign, the polarity, NUNOCS's).
-    u = np.linalg.svd(wall - wall.mean(0), full_matrices=False)[2][0]
-    axis = u if u @ axis >= 0 else -u
-    e1 = np.cross([0.0, 0.0, 1.0], axis)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
-    a, b = (wall - c) @ e1, (wall - c) @ e2
-    # Kasa's algebraic circle fit: a^2 + b^2 + D a + E b + F = 0, least squares.
-    D, E, _ = np.linalg.lstsq(np.c_[a, b, np.ones_like(a)], -(a ** 2 + b ** 2), rcond=None)[0]
-    T[:3, 3] = c + axis * mid - e1 * D / 2 - e2 * E / 2
-    x = T[:3, 0] - axis * (T[:3, 0] @ axis)
-    x /= np.linalg.norm(x)
-    T[:3, :3] = np.c_[x, np.cross(axis, x), axis]
+    T[:3, 3] = x[1:4] + u * (lo + hi) / 2
+    x_axis = T[:3, 0] - u * (T[:3, 0] @ u)
+    x_axis /= np.linalg.norm(x_axis)
+    T[:3, :3] = np.c_[x_axis, np.cross(u, x_axis), u]
     return T
 
 
@@ -148,8 +163,8 @@ def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model,
     frame, seg = segment_start(obs, background_depth, masker, cfg)
     pose = predict(nunocs_model, seg.points_camera)
     world_T_box = rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs)
-    if cfg.centre_on_axis:
-        world_T_box = centre_on_axis(seg.points_world, world_T_box)
+    if cfg.on_its_side:
+        world_T_box = on_its_side(seg.points_world, world_T_box)
     if cfg.upright_within_deg is not None:
         world_T_box = upright_on_face(world_T_box, cfg.upright_within_deg, seg.points_world,
                                       np.asarray(frame.world_T_camera)[:3, 3])
