@@ -116,3 +116,35 @@ def test_the_same_video_parses_the_same_every_time(gear_demo_dir, gear_nunocs_di
         with np.load(demo / "parsed.npz") as z:
             arrays.append({k: z[k] for k in z.files})
     assert all(np.array_equal(arrays[0][k], arrays[1][k]) for k in arrays[0])
+
+
+def test_a_track_that_ends_off_the_object_is_mended_back_from_where_the_end_finds_it(
+        gear_parsed_demo, assets_dir):
+    """The parse's own track of the gear demo, its last 30 frames pushed 3 mm and 6 degrees off
+    (a tracker led away by the hand) and not model-refined: from the object's pose in the last
+    frame, the model follows it back through them to where the track was good, and no further."""
+    from scipy.spatial.transform import Rotation
+
+    from yodo.demo.parse import ModelFit, RefineConfig, back_from_the_end, load_models
+
+    video = DemoVideo.load(gear_parsed_demo / "video.npz")
+    good = np.load(gear_parsed_demo / "parsed.npz")["world_T_object"]
+    models = load_models(assets_dir, video.meta)
+    cfg = RefineConfig()
+    fit = ModelFit(models, cfg, seed=0)
+    n = len(good)
+    off = np.eye(4)
+    off[:3, :3] = Rotation.from_rotvec([np.radians(6.0), 0.0, 0.0]).as_matrix()
+    off[:3, 3] = [0.003, 0.0, 0.0]
+    drifted, taken = good.copy(), np.ones(n, bool)
+    drifted[n - 30:] = drifted[n - 30:] @ off
+    taken[n - 30:] = False
+    mended, info = back_from_the_end(video, drifted, taken, good[-1], fit, cfg, symmetric_axis=True)
+    assert not info["end_agreed"] and 25 <= info["from_end"] <= 30 and info["bridged"] == 0
+    moved = np.linalg.norm(mended[:, :3, 3] - good[:, :3, 3], axis=1)
+    tilt = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", mended[:, :3, 2], good[:, :3, 2]), -1, 1)))
+    assert moved[n - 30:].max() < 0.5e-3 and tilt[n - 30:].max() < 0.5
+    np.testing.assert_array_equal(mended[:n - 30], good[:n - 30])
+    # A track that ends where the last frame finds the object is left as it is.
+    same, info = back_from_the_end(video, good, taken, good[-1], fit, cfg, symmetric_axis=True)
+    assert info["end_agreed"] and np.array_equal(same, good)

@@ -74,7 +74,7 @@ def test_the_look_turns_the_hold_and_the_trackers_box_over_together():
     np.testing.assert_allclose(policy._hand_T_box[:3, 3], hold[:3, 3])  # the same place
 
 
-def test_the_second_look_tries_each_end_in_place_then_higher_and_nearer_the_camera():
+def test_the_second_look_tries_each_end_in_place_then_moved_up_nearer_the_camera_or_aside():
     policy = _policy(None, look_shift_m=0.1)
     camera = np.array([1.05, 0.0, 0.75])
     policy._world_T_camera = np.eye(4)
@@ -83,15 +83,15 @@ def test_the_second_look_tries_each_end_in_place_then_higher_and_nearer_the_came
     box[:3, 3] = [0.5, -0.3, 0.09]
     moves = list(policy._look_moves(box, 0.4))
     turns = [t for t, _ in moves]
-    assert turns == [0.4] * 4 + [0.4 - np.pi] * 4 + [0.24, 0.6 * (0.4 - np.pi)]
+    assert turns == [0.4] * 8 + [0.4 - np.pi] * 8 + [0.6 * 0.4, 0.6 * (0.4 - np.pi)]
     np.testing.assert_array_equal(moves[0][1], 0.0)  # in place first
     towards = (camera - box[:3, 3])[:2] / np.linalg.norm((camera - box[:3, 3])[:2])
-    for _, shift in moves[:8]:
-        assert np.linalg.norm(shift) <= 0.1 * np.sqrt(2) + 1e-12
+    for _, shift in moves[:16]:
+        assert np.linalg.norm(shift) <= 0.15 * np.sqrt(2) + 1e-12
         assert shift[2] >= 0.0  # never lower
-        horizontal = shift[:2]
-        if np.linalg.norm(horizontal) > 0:  # only ever towards the camera
-            np.testing.assert_allclose(horizontal / np.linalg.norm(horizontal), towards)
-    assert len({tuple(s) for _, s in moves[:4]}) == 4
-    for _, shift in moves[8:]:
+        away = shift[:2] @ towards
+        assert away >= -1e-12  # never farther from the camera
+    assert len({tuple(s) for _, s in moves[:8]}) == 8
+    assert [tuple(s) for _, s in moves[:8]] == [tuple(s) for _, s in moves[8:16]]
+    for _, shift in moves[16:]:
         np.testing.assert_array_equal(shift, 0.0)

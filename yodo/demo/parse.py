@@ -46,7 +46,7 @@ from yodo.demo.video import DemoVideo
 from yodo.errors import ArtifactError, YodoError, require
 from yodo.io import atomic_write_bytes, atomic_write_json, read_json, write_npz
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
-from yodo.perception.cloud import backproject, invert, o3d_cloud, transform
+from yodo.perception.cloud import PerceptionError, backproject, invert, o3d_cloud, transform
 from yodo.perception.segmentation import SegmentationConfig, object_on_table
 from yodo.policy.observe import robot_free
 
@@ -67,6 +67,12 @@ class RefineConfig:
     track_min_fitness: float = 0.6
     track_max_correction_m: float = 0.005
     track_max_correction_deg: float = 5.0
+    # The object found afresh in the last frame, the demonstrator's hand gone from it; where the
+    # track ends elsewhere, the model follows the object back from there (``back_from_the_end``).
+    end: bool = True
+    end_agree_m: float = 0.001
+    end_agree_deg: float = 1.0
+    end_near_m: float = 0.006  # the points taken for the object: this near the model at its last pose
 
 
 @dataclass
@@ -159,9 +165,12 @@ def load_models(assets_dir: str | Path, meta: dict) -> SceneModels:
                        trimesh.load(root / rec["mesh"], force="mesh"))
 
 
-def first_segment(video: DemoVideo, models: SceneModels, cfg: ParseDemoConfig, masker=None):
-    """The demo object's cluster in frame 0: what fits the demo object's model on the table."""
-    frame = robot_free(video.observation(0), masker) if masker is not None else video.frame(0)
+def first_segment(video: DemoVideo, models: SceneModels, cfg: ParseDemoConfig, masker=None,
+                  index: int = 0):
+    """The demo object's cluster in frame ``index`` (0: the first): what fits the demo object's
+    model on the table."""
+    frame = (robot_free(video.observation(index), masker) if masker is not None
+             else video.frame(index))
     size = np.ptp(models.bounds, axis=0)
     seg = object_on_table(frame, background_depth=video.background, cfg=cfg.segmentation,
                           max_size_m=float(np.linalg.norm(size)) + 0.01,
@@ -261,6 +270,89 @@ def refine_track(video: DemoVideo, poses: np.ndarray, pixels: list, fit: ModelFi
     return out, taken
 
 
+def _locate(video: DemoVideo, index: int, models: SceneModels, cfg: ParseDemoConfig, nunocs,
+            fit: ModelFit, masker=None):
+    """(frame, segment, NUNOCS's pose, world_T_object refined on the model) in one frame."""
+    from yodo.nunocs.infer import predict
+
+    frame, seg = first_segment(video, models, cfg, masker, index)
+    pose9 = predict(nunocs, seg.points_camera)
+    guess = np.asarray(frame.world_T_camera) @ pose9.camera_T_nunocs @ invert(models.obj_T_box)
+    world_T_obj, rmse, start = refine(seg.points_world, guess, models, fit, cfg.refine, cfg.seed)
+    return frame, seg, pose9, world_T_obj, rmse, start
+
+
+def _near_model(video: DemoVideo, index: int, world_T_obj: np.ndarray, fit: ModelFit,
+                near_m: float) -> np.ndarray:
+    """The frame's points in front of the background within near_m of the model posed at
+    world_T_obj (world frame)."""
+    from scipy.spatial import cKDTree
+
+    depth, bg = video.depth[index], video.background
+    front = (depth > 0) & ((bg <= 0) | (depth < bg - (0.001 + 0.001 * bg)))
+    pts, _ = backproject(depth, video.intrinsics, np.flatnonzero(front.reshape(-1)))
+    world = transform(np.asarray(video.world_T_camera, np.float64), pts)
+    model = transform(world_T_obj, np.asarray(fit.model.points))
+    d, _ = cKDTree(model).query(world, distance_upper_bound=near_m)
+    return world[np.isfinite(d)]
+
+
+def back_from_the_end(video: DemoVideo, poses: np.ndarray, taken: np.ndarray,
+                      world_T_end: np.ndarray, fit: ModelFit, cfg: RefineConfig, *,
+                      symmetric_axis: bool) -> tuple[np.ndarray, dict]:
+    """The track mended from its end: where the object found afresh in the last frame
+    (world_T_end) is not where the track ended (a hand that pressed a cell level in a tray led
+    the tracker off it, and the model fit could not follow: too little of the cell showed), the
+    model follows the object back from there, frame by frame from the later frame's pose (on
+    the points near it), while its fit is taken (``track_*`` bounds) and until it meets a frame
+    whose model fit agreed. Frames between the last such frame and the first reached from the
+    end are bridged (the object moved on between them). Returns (poses, what was done)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    def agree(a, b):
+        return (np.linalg.norm(a[:3, 3] - b[:3, 3]) <= cfg.end_agree_m
+                and rotation_distance_deg(a[:3, :3], b[:3, :3], symmetric_axis) <= cfg.end_agree_deg)
+
+    n = len(poses)
+    info = dict(end_agreed=bool(agree(world_T_end, poses[-1])), from_end=0, bridged=0)
+    if info["end_agreed"]:
+        return poses, info
+    back = {n - 1: world_T_end}
+    met = None
+    for i in range(n - 2, -1, -1):
+        prior = back[i + 1]
+        pts = _near_model(video, i, prior, fit, cfg.end_near_m)
+        if len(pts) < 20:
+            break
+        T, res = fit(o3d_cloud(pts), invert(prior), cfg.track_icp_distances_m)
+        world_T = invert(T)
+        if not (res.fitness >= cfg.track_min_fitness
+                and np.linalg.norm(world_T[:3, 3] - prior[:3, 3]) <= cfg.track_max_correction_m
+                and rotation_distance_deg(world_T[:3, :3], prior[:3, :3], symmetric_axis)
+                <= cfg.track_max_correction_deg):
+            break
+        if taken[i] and agree(world_T, poses[i]):
+            met = i
+            break
+        back[i] = world_T
+    first = min(back)
+    out = poses.copy()
+    for i, T in back.items():
+        out[i] = T
+    # The last frame before those whose model fit was taken: the bridge's other end.
+    before = met if met is not None else next((i for i in range(first - 1, -1, -1) if taken[i]), None)
+    if before is not None and first - before > 1:
+        a, b = out[before], out[first]
+        u = (np.arange(before + 1, first) - before) / (first - before)
+        R = Slerp([0.0, 1.0], Rotation.from_matrix([a[:3, :3], b[:3, :3]]))(u).as_matrix()
+        for k, i in enumerate(range(before + 1, first)):
+            out[i, :3, :3] = R[k]
+            out[i, :3, 3] = (1 - u[k]) * a[:3, 3] + u[k] * b[:3, 3]
+        info["bridged"] = int(first - before - 1)
+    info["from_end"] = len(back)
+    return out, info
+
+
 def _track(video: DemoVideo, frame0, mask, world_T_obj, models: SceneModels,
            cfg: ParseDemoConfig):
     """Per-frame world_T_object and confidence; raises naming the first lost frame."""
@@ -291,7 +383,7 @@ def _track(video: DemoVideo, frame0, mask, world_T_obj, models: SceneModels,
 
 
 def parse(cfg: ParseDemoConfig) -> dict:
-    from yodo.nunocs.infer import load_model, predict
+    from yodo.nunocs.infer import load_model
     from yodo.perception.receptacle_pose import estimate_receptacle_pose
 
     validate(cfg)
@@ -314,12 +406,8 @@ def parse(cfg: ParseDemoConfig) -> dict:
                              margin_m=cfg.tracking.robot_margin_m)
 
     t = time.perf_counter()
-    frame0, seg = first_segment(video, models, cfg, masker)
-    pose9 = predict(nunocs, seg.points_camera)
-    world_T_box = np.asarray(frame0.world_T_camera) @ pose9.camera_T_nunocs
-    guess = world_T_box @ invert(models.obj_T_box)
     fit = ModelFit(models, cfg.refine, cfg.seed)
-    world_T_obj, rmse, start = refine(seg.points_world, guess, models, fit, cfg.refine, cfg.seed)
+    frame0, seg, pose9, world_T_obj, rmse, start = _locate(video, 0, models, cfg, nunocs, fit, masker)
     timings["start_ms"] = (time.perf_counter() - t) * 1e3
 
     t = time.perf_counter()
@@ -336,6 +424,22 @@ def parse(cfg: ParseDemoConfig) -> dict:
         world_T_objs, refined = refine_track(video, world_T_objs, pixels, fit, cfg.refine,
                                              symmetric_axis=models.symmetric_axis)
         timings["refine_ms_per_frame"] = (time.perf_counter() - t) * 1e3 / len(video)
+    mended = None
+    if cfg.refine.track and cfg.refine.end:
+        t = time.perf_counter()
+        try:
+            *_, world_T_end, _, _ = _locate(video, len(video) - 1, models, cfg, nunocs, fit, masker)
+        except PerceptionError as e:  # the hand still over it: the track stands as it is
+            log.info("the last frame shows no object on its own (%s): the track is not mended", e)
+        else:
+            # Where it is, from the last frame; which end is which, from the track (no demo turns
+            # a cell over end for end, and its ends look alike from above a tray's walls).
+            turned = world_T_end @ models.obj_T_box @ np.diag([1.0, -1.0, -1.0, 1.0]) @ invert(models.obj_T_box)
+            if turned[:3, 2] @ world_T_objs[-1][:3, 2] > world_T_end[:3, 2] @ world_T_objs[-1][:3, 2]:
+                world_T_end = turned
+            world_T_objs, mended = back_from_the_end(video, world_T_objs, refined, world_T_end, fit,
+                                                     cfg.refine, symmetric_axis=models.symmetric_axis)
+        timings["end_ms"] = (time.perf_counter() - t) * 1e3
     if meta["receptacle_kind"] == "battery_tray":
         world_T_rec = _tray_half_turn(world_T_rec, world_T_objs[-1], models)
 
@@ -370,7 +474,7 @@ def parse(cfg: ParseDemoConfig) -> dict:
                    start_icp_rmse_mm=rmse * 1e3, start_turned=start != 0, receptacle_fitness=rec_est.fitness,
                    nunocs_upside_down_p=pose9.upside_down_p,
                    poor_frames=int((confidence < 0.5).sum()),
-                   model_refined_frames=int(refined.sum()), timings=timings,
+                   model_refined_frames=int(refined.sum()), mended_from_end=mended, timings=timings,
                    frames_per_s=1e3 / (timings["track_ms_per_frame"]
                                        + timings.get("refine_ms_per_frame", 0.0)))
     from yodo.demo.figure import parse_figure

@@ -112,8 +112,8 @@ class YodoPolicyConfig:
     # answers, 700-1060 right ones.
     polarity_look_points: int = 200
     polarity_look_axis_deg: float = 20.0
-    # Where the arm would hide the turned cell, the hand also tries it this much higher and
-    # nearer the camera (_look_moves).
+    # Where the arm would hide the turned cell, the hand also tries it moved this far (or twice
+    # as far) up, nearer the camera or aside (_look_moves).
     look_shift_m: float = 0.1
     tracker_latency_s: float = 0.02  # measured 11-14 ms a frame on one core, rounded up to a step
     camera_rate_hz: float = 10.0
@@ -501,14 +501,16 @@ class YodoPolicy:
     def _look_moves(self, box: np.ndarray, phi: float):
         """The second look's moves of the lifted cell, in the order tried: (turn about the
         vertical through its centre, shift): an end turned to the camera the smaller way, then
-        the other end the other way, each where it is or moved by ``look_shifts_m`` (the arm
-        between the camera and the cell: 0 of its points in view, twice, in one standing
-        trial), then each end part of the way (some 35 degrees short of facing the camera)."""
+        the other end the other way, each where it is or moved up, nearer the camera, or to
+        either side, by ``look_shift_m`` or twice that (the arm between the camera and the cell
+        hid all of it, or left 100-175 of its pixels, in two standing trials), then each end
+        part of the way (some 35 degrees short of facing the camera), in place."""
         cam = self._world_T_camera[:3, 3] - box[:3, 3]
         towards = np.array([cam[0], cam[1], 0.0]) / max(np.linalg.norm(cam[:2]), 1e-9)
+        side, up = np.cross([0.0, 0.0, 1.0], towards), np.array([0.0, 0.0, 1.0])
         d = self.cfg.look_shift_m
-        shifts = [np.zeros(3), np.array([0.0, 0.0, d]), d * towards,
-                  d * towards + np.array([0.0, 0.0, d])]
+        shifts = [np.zeros(3), d * up, d * towards, d * (towards + up), 2 * d * up,
+                  1.5 * d * (towards + up), d * (side + up), d * (up - side)]
         other = phi - np.copysign(np.pi, phi)  # the other end, the other way
         for turn in (phi, other):
             for shift in shifts:
