@@ -52,12 +52,26 @@ def test_a_cell_on_its_side_is_put_on_its_axis_level(radius, length):
     guess[:3, :3] = Rotation.from_euler("yz", [5.0, 6.0], degrees=True).as_matrix() @ np.array(
         [[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
     guess[:3, 3] = axis_at + [0.002, 0.0025, 0.002]
-    T = on_its_side(pts, guess)
+    T = on_its_side(pts, guess, [2 * radius, 2 * radius, length])
     assert np.linalg.norm(T[:3, 3] - axis_at) < 2e-4
     assert np.degrees(np.arccos(T[:3, 2] @ [1.0, 0, 0])) < 0.2  # level, along the cell, the polarity kept
     np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
     upright = np.eye(4)  # a gear on its face is left as it is
     assert np.array_equal(on_its_side(pts, upright), upright)
+
+
+def test_points_that_are_no_cylinder_of_the_boxs_size_leave_nunocss_box():
+    import numpy as np
+
+    from yodo.policy.observe import on_its_side
+
+    # A flat patch 50 x 60 mm: no cylinder of the box's 7 mm radius (at most 14) explains it.
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(0.475, 0.525, 3000), rng.uniform(0.07, 0.13, 3000), np.full(3000, 0.014)]
+    guess = np.eye(4)
+    guess[:3, :3] = [[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]]
+    guess[:3, 3] = [0.5, 0.1, 0.007]
+    assert np.array_equal(on_its_side(pts, guess, [0.014, 0.014, 0.05]), guess)
 
 
 def test_a_fit_tilted_off_a_face_is_set_upright_and_on_its_top_face():

@@ -59,8 +59,9 @@ def robot_free(obs: Observation, masker) -> Frame:
                  frame.segmentation, K, frame.world_T_camera, frame.timestamp_s)
 
 
-def on_its_side(points_world: np.ndarray, world_T_box: np.ndarray, *, lying_deg: float = 20.0,
-                wall_fraction: float = 0.6, loss_m: float = 5e-4) -> np.ndarray:
+def on_its_side(points_world: np.ndarray, world_T_box: np.ndarray, extents=None, *,
+                lying_deg: float = 20.0, wall_fraction: float = 0.6, loss_m: float = 5e-4,
+                fit_m: float = 0.001) -> np.ndarray:
     """world_T_box put on the axis of a solid of revolution lying on its side, as its points
     show it: a cylinder fitted to the wall's points, its axis level (a cell on its side lies on
     its body: its axis is parallel to the table).
@@ -74,6 +75,11 @@ def on_its_side(points_world: np.ndarray, world_T_box: np.ndarray, *, lying_deg:
     are no wall), twice, the second time along the first fit's axis; along the axis, the centre
     is midway between the points' extremes; the polarity is NUNOCS's. An upright object (a gear
     on its face) is left as NUNOCS has it.
+
+    The fit stays near NUNOCS's box (``extents``: its radius within a factor of two, its axis
+    within a box length), and one whose points lie a median ``fit_m`` or more off the cylinder is
+    no fit: NUNOCS's box is kept. A weak net (the smoke profile's) put the axis 90 degrees off,
+    and an unbounded fit ran to a radius of metres.
     """
     from scipy.optimize import least_squares
 
@@ -91,6 +97,7 @@ def on_its_side(points_world: np.ndarray, world_T_box: np.ndarray, *, lying_deg:
         u = level(x[0])
         return np.linalg.norm(d - np.outer(d @ u, u), axis=1) - x[4]
 
+    e = np.asarray(extents, np.float64) if extents is not None else None
     x = np.r_[np.arctan2(axis[1], axis[0]), c, 0.0]
     for _ in range(2):
         u = level(x[0])
@@ -99,10 +106,17 @@ def on_its_side(points_world: np.ndarray, world_T_box: np.ndarray, *, lying_deg:
         wall = pts[np.abs(s - (lo + hi) / 2) < wall_fraction * (hi - lo) / 2]
         if len(wall) < 20:
             return T
-        if x[4] == 0.0:  # the radius to start from: half the wall's width across
-            x[4] = max(1e-3, np.ptp(wall @ np.cross([0.0, 0.0, 1.0], u)) / 2)
-        x = least_squares(residuals, x, args=(wall,), loss="soft_l1", f_scale=loss_m,
-                          x_scale=[0.01, 1e-3, 1e-3, 1e-3, 1e-3]).x
+        if x[4] == 0.0:  # the radius to start from: NUNOCS's, or half the wall's width across
+            x[4] = (e[:2].mean() / 2 if e is not None else
+                    max(1e-3, np.ptp(wall @ np.cross([0.0, 0.0, 1.0], u)) / 2))
+            reach = e.max() if e is not None else 4 * x[4]
+            lower = np.r_[-np.inf, c - reach, x[4] / 2]
+            upper = np.r_[np.inf, c + reach, x[4] * 2]
+        x = least_squares(residuals, np.clip(x, lower + 1e-12, upper - 1e-12), args=(wall,),
+                          loss="soft_l1", f_scale=loss_m, x_scale=[0.01, 1e-3, 1e-3, 1e-3, 1e-3],
+                          bounds=(lower, upper)).x
+    if np.median(np.abs(residuals(x, wall))) >= fit_m:
+        return T
     u = level(x[0])
     u = u if u @ axis >= 0 else -u
     s = (pts - x[1:4]) @ u
@@ -164,7 +178,7 @@ def estimate_start(obs: Observation, background_depth: np.ndarray, nunocs_model,
     pose = predict(nunocs_model, seg.points_camera)
     world_T_box = rigid(np.asarray(frame.world_T_camera) @ pose.camera_T_nunocs)
     if cfg.on_its_side:
-        world_T_box = on_its_side(seg.points_world, world_T_box)
+        world_T_box = on_its_side(seg.points_world, world_T_box, pose.extents)
     if cfg.upright_within_deg is not None:
         world_T_box = upright_on_face(world_T_box, cfg.upright_within_deg, seg.points_world,
                                       np.asarray(frame.world_T_camera)[:3, 3])
