@@ -130,7 +130,7 @@ def test_a_track_that_ends_off_the_object_is_mended_back_from_where_the_end_find
     video = DemoVideo.load(gear_parsed_demo / "video.npz")
     good = np.load(gear_parsed_demo / "parsed.npz")["world_T_object"]
     models = load_models(assets_dir, video.meta)
-    cfg = RefineConfig()
+    cfg, seg = RefineConfig(), ParseDemoConfig(demo_dir=str(gear_parsed_demo)).segmentation
     fit = ModelFit(models, cfg, seed=0)
     n = len(good)
     off = np.eye(4)
@@ -139,12 +139,13 @@ def test_a_track_that_ends_off_the_object_is_mended_back_from_where_the_end_find
     drifted, taken = good.copy(), np.ones(n, bool)
     drifted[n - 30:] = drifted[n - 30:] @ off
     taken[n - 30:] = False
-    mended, info = back_from_the_end(video, drifted, taken, good[-1], fit, cfg, symmetric_axis=True)
+    mended, info = back_from_the_end(video, drifted, taken, good[-1], fit, cfg, seg,
+                                     symmetric_axis=True)
     assert not info["end_agreed"] and 25 <= info["from_end"] <= 30 and info["bridged"] == 0
     moved = np.linalg.norm(mended[:, :3, 3] - good[:, :3, 3], axis=1)
     tilt = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", mended[:, :3, 2], good[:, :3, 2]), -1, 1)))
     assert moved[n - 30:].max() < 0.5e-3 and tilt[n - 30:].max() < 0.5
     np.testing.assert_array_equal(mended[:n - 30], good[:n - 30])
     # A track that ends where the last frame finds the object is left as it is.
-    same, info = back_from_the_end(video, good, taken, good[-1], fit, cfg, symmetric_axis=True)
+    same, info = back_from_the_end(video, good, taken, good[-1], fit, cfg, seg, symmetric_axis=True)
     assert info["end_agreed"] and np.array_equal(same, good)

@@ -46,7 +46,8 @@ from yodo.demo.video import DemoVideo
 from yodo.errors import ArtifactError, YodoError, require
 from yodo.io import atomic_write_bytes, atomic_write_json, read_json, write_npz
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
-from yodo.perception.cloud import PerceptionError, backproject, invert, o3d_cloud, transform
+from yodo.perception.cloud import (HALF_TURN, PerceptionError, backproject, invert, o3d_cloud,
+                                  transform)
 from yodo.perception.segmentation import SegmentationConfig, object_on_table
 from yodo.policy.observe import robot_free
 
@@ -261,13 +262,20 @@ def refine_track(video: DemoVideo, poses: np.ndarray, pixels: list, fit: ModelFi
             continue
         T, res = fit(o3d_cloud(transform(cam, pts)), invert(poses[i]), cfg.track_icp_distances_m)
         world_T = invert(T)
-        moved = np.linalg.norm(world_T[:3, 3] - poses[i][:3, 3])
-        # A spin about the axis of a solid of revolution is free to ICP and no correction.
-        turned = rotation_distance_deg(world_T[:3, :3], poses[i][:3, :3], symmetric_axis)
-        if (res.fitness >= cfg.track_min_fitness and moved <= cfg.track_max_correction_m
-                and turned <= cfg.track_max_correction_deg):
+        if _fit_taken(res, world_T, poses[i], cfg, symmetric_axis):
             out[i], taken[i] = world_T, True
     return out, taken
+
+
+def _fit_taken(res, world_T: np.ndarray, prior: np.ndarray, cfg: RefineConfig,
+               symmetric_axis: bool) -> bool:
+    """Whether a model fit from prior is taken: it explains at least ``track_min_fitness`` of
+    the points and moves the pose by no more than ``track_max_correction_*``."""
+    moved = np.linalg.norm(world_T[:3, 3] - prior[:3, 3])
+    # A spin about the axis of a solid of revolution is free to ICP and no correction.
+    turned = rotation_distance_deg(world_T[:3, :3], prior[:3, :3], symmetric_axis)
+    return (res.fitness >= cfg.track_min_fitness and moved <= cfg.track_max_correction_m
+            and turned <= cfg.track_max_correction_deg)
 
 
 def _locate(video: DemoVideo, index: int, models: SceneModels, cfg: ParseDemoConfig, nunocs,
@@ -283,13 +291,14 @@ def _locate(video: DemoVideo, index: int, models: SceneModels, cfg: ParseDemoCon
 
 
 def _near_model(video: DemoVideo, index: int, world_T_obj: np.ndarray, fit: ModelFit,
-                near_m: float) -> np.ndarray:
-    """The frame's points in front of the background within near_m of the model posed at
-    world_T_obj (world frame)."""
+                near_m: float, seg: SegmentationConfig) -> np.ndarray:
+    """The frame's points in front of the background (by the segmentation's tolerance) within
+    near_m of the model posed at world_T_obj (world frame)."""
     from scipy.spatial import cKDTree
 
     depth, bg = video.depth[index], video.background
-    front = (depth > 0) & ((bg <= 0) | (depth < bg - (0.001 + 0.001 * bg)))
+    tol = seg.background_tol_m + seg.background_tol_rel * bg
+    front = (depth > 0) & ((bg <= 0) | (depth < bg - tol))
     pts, _ = backproject(depth, video.intrinsics, np.flatnonzero(front.reshape(-1)))
     world = transform(np.asarray(video.world_T_camera, np.float64), pts)
     model = transform(world_T_obj, np.asarray(fit.model.points))
@@ -298,7 +307,8 @@ def _near_model(video: DemoVideo, index: int, world_T_obj: np.ndarray, fit: Mode
 
 
 def back_from_the_end(video: DemoVideo, poses: np.ndarray, taken: np.ndarray,
-                      world_T_end: np.ndarray, fit: ModelFit, cfg: RefineConfig, *,
+                      world_T_end: np.ndarray, fit: ModelFit, cfg: RefineConfig,
+                      segmentation: SegmentationConfig, *,
                       symmetric_axis: bool) -> tuple[np.ndarray, dict]:
     """The track mended from its end: where the object found afresh in the last frame
     (world_T_end) is not where the track ended (a hand that pressed a cell level in a tray led
@@ -321,15 +331,12 @@ def back_from_the_end(video: DemoVideo, poses: np.ndarray, taken: np.ndarray,
     met = None
     for i in range(n - 2, -1, -1):
         prior = back[i + 1]
-        pts = _near_model(video, i, prior, fit, cfg.end_near_m)
+        pts = _near_model(video, i, prior, fit, cfg.end_near_m, segmentation)
         if len(pts) < 20:
             break
         T, res = fit(o3d_cloud(pts), invert(prior), cfg.track_icp_distances_m)
         world_T = invert(T)
-        if not (res.fitness >= cfg.track_min_fitness
-                and np.linalg.norm(world_T[:3, 3] - prior[:3, 3]) <= cfg.track_max_correction_m
-                and rotation_distance_deg(world_T[:3, :3], prior[:3, :3], symmetric_axis)
-                <= cfg.track_max_correction_deg):
+        if not _fit_taken(res, world_T, prior, cfg, symmetric_axis):
             break
         if taken[i] and agree(world_T, poses[i]):
             met = i
@@ -434,11 +441,12 @@ def parse(cfg: ParseDemoConfig) -> dict:
         else:
             # Where it is, from the last frame; which end is which, from the track (no demo turns
             # a cell over end for end, and its ends look alike from above a tray's walls).
-            turned = world_T_end @ models.obj_T_box @ np.diag([1.0, -1.0, -1.0, 1.0]) @ invert(models.obj_T_box)
+            turned = world_T_end @ models.obj_T_box @ HALF_TURN @ invert(models.obj_T_box)
             if turned[:3, 2] @ world_T_objs[-1][:3, 2] > world_T_end[:3, 2] @ world_T_objs[-1][:3, 2]:
                 world_T_end = turned
-            world_T_objs, mended = back_from_the_end(video, world_T_objs, refined, world_T_end, fit,
-                                                     cfg.refine, symmetric_axis=models.symmetric_axis)
+            world_T_objs, mended = back_from_the_end(
+                video, world_T_objs, refined, world_T_end, fit, cfg.refine, cfg.segmentation,
+                symmetric_axis=models.symmetric_axis)
         timings["end_ms"] = (time.perf_counter() - t) * 1e3
     if meta["receptacle_kind"] == "battery_tray":
         world_T_rec = _tray_half_turn(world_T_rec, world_T_objs[-1], models)

@@ -58,6 +58,9 @@ def roi_pixels(intrinsics: Intrinsics, u0: int, v0: int, u1: int, v1: int) -> np
     return (rows + np.arange(u0, u1 + 1)[None, :]).reshape(-1)
 
 
+HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])  # a box turned over end for end, about its x axis
+
+
 def project(points_cam: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     """(N, 2) pixel coordinates (u, v) of camera-frame points with z > 0."""
     z = points_cam[:, 2]

@@ -23,6 +23,16 @@ from yodo.perception.cloud import backproject, invert, project, transform
 NTHREADS = 1
 
 
+def _rays(uu: np.ndarray, vv: np.ndarray, K) -> o3d.core.Tensor:
+    """Open3D rays from the camera's centre through pixels (uu, vv), with unit z: the distance
+    to a hit along one is its z-depth."""
+    rays = np.zeros((uu.size, 6), np.float32)
+    rays[:, 3] = (uu - K.cx) / K.fx
+    rays[:, 4] = (vv - K.cy) / K.fy
+    rays[:, 5] = 1.0
+    return o3d.core.Tensor(rays)
+
+
 class RobotMasker:
     """mask(frame, arm_q, opening_m, roi) -> (H, W) bool of the robot's pixels."""
 
@@ -76,12 +86,7 @@ class RobotMasker:
             return out
         vv, uu = np.nonzero(grid)
         vv, uu = vv + v0, uu + u0
-        rays = np.zeros((uu.size, 6), np.float32)
-        rays[:, 3] = (uu - K.cx) / K.fx
-        rays[:, 4] = (vv - K.cy) / K.fy
-        rays[:, 5] = 1.0
-        model_z = scene.cast_rays(o3d.core.Tensor(rays), nthreads=NTHREADS)["t_hit"].numpy()
-        # (Along a ray with unit z, the hit distance is the model's z-depth.)
+        model_z = scene.cast_rays(_rays(uu, vv, K), nthreads=NTHREADS)["t_hit"].numpy()
         depth = np.asarray(frame.depth, np.float32)[vv, uu]
         has = depth > 0
         robot[grid] = np.isfinite(model_z) & (~has | (depth >= model_z - self.front_tol_m))
@@ -119,14 +124,10 @@ class RobotMasker:
         scene = o3d.t.geometry.RaycastingScene(nthreads=NTHREADS)
         scene.add_triangles(o3d.core.Tensor(cam.astype(np.float32)),
                             o3d.core.Tensor(np.asarray(mesh_world.faces, np.uint32)))
-        vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
-        rays = np.zeros((uu.size, 6), np.float32)
-        rays[:, 3] = (uu.ravel() - K.cx) / K.fx
-        rays[:, 4] = (vv.ravel() - K.cy) / K.fy
-        rays[:, 5] = 1.0
-        z = scene.cast_rays(o3d.core.Tensor(rays), nthreads=NTHREADS)["t_hit"].numpy()
+        vv, uu = (g.ravel() for g in np.mgrid[v0:v1 + 1, u0:u1 + 1])
+        z = scene.cast_rays(_rays(uu, vv, K), nthreads=NTHREADS)["t_hit"].numpy()
         depth = np.zeros((K.height, K.width), np.float32)
-        depth[vv.ravel(), uu.ravel()] = np.where(np.isfinite(z), z, 0.0)
+        depth[vv, uu] = np.where(np.isfinite(z), z, 0.0)
         frame = Frame(np.zeros_like(depth), depth, np.zeros(depth.shape, np.int32), K,
                       np.asarray(world_T_camera, np.float64))
         robot = self.mask(frame, arm_q, opening_m, (u0, v0, u1, v1))

@@ -43,7 +43,7 @@ from scipy.spatial.transform import Rotation
 from yodo.errors import YodoError
 from yodo.observation import Observation
 from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds_object
-from yodo.perception.cloud import backproject, invert, transform
+from yodo.perception.cloud import HALF_TURN, backproject, invert, transform
 from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
 from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
@@ -55,7 +55,6 @@ from yodo.robot.collision import CollisionChecker, Obstacle, obstacles_from
 from yodo.robot.kinematics import IKConfig, shared_arm_model
 
 PHASES = ("perception", "grasp", "planning", "catbc")
-HALF_TURN = np.diag([1.0, -1.0, -1.0, 1.0])  # a box turned over end for end, about its x axis
 
 
 def end_to_camera_yaw(world_T_box: np.ndarray, camera_xyz: np.ndarray) -> float:
@@ -417,7 +416,6 @@ class YodoPolicy:
         put = self._look_turn @ self._grasped  # where it was lifted from, turned as the look left it
         above = put.copy()
         above[2, 3] = self.arm.fk(self.motion.q)[2, 3]
-        moved = self._look_turn
         self.motion.move_line(above, cfg.speed_m_s)
         self.motion.move_line(put, cfg.insert_speed_m_s)
         self.motion.gripper(self.spec.half_stroke_m, cfg.release_s)
@@ -425,7 +423,7 @@ class YodoPolicy:
         up = put.copy()
         up[2, 3] += cfg.pregrasp_height_m
         self.motion.move_line(up, cfg.speed_m_s)
-        goals = self._take(self._choose_grasp(box, [moved @ g for g in self.look.grasps]))
+        goals = self._take(self._choose_grasp(box, [self._look_turn @ g for g in self.look.grasps]))
         if cfg.tracking:
             again = self._goals(self._attached_world(), self.motion.q)
             if again is not None:
