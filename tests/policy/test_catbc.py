@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from yodo.policy.catbc import by_distance, choose_goal, symmetric_goals
+from yodo.perception.cloud import rotation_angle_deg
+from yodo.policy.catbc import by_distance, choose_goal, continuous, symmetric_goals
 
 
 def _pose(rotvec, t=(0.0, 0.0, 0.0)):
@@ -57,3 +58,21 @@ def test_an_upright_hand_comes_first_among_a_lying_objects_turns():
     current = goals[3]  # the object now as the goal turned by 30 degrees: the hand rolled 30
     order = by_distance(goals, current, hand_T_box=hold)
     assert order[0] == 0 and by_distance(goals, current)[0] == 3
+
+
+def test_the_way_in_keeps_each_turn_about_the_axis_near_the_one_before():
+    """A parse's turn about a cell's axis can jump between sub-goals (it is unobservable): the
+    equivalents the way in is checked with follow on from each other, and from the start."""
+    spin = Rotation.from_euler("z", [[0.0], [3.0], [123.0], [121.0]], degrees=True).as_matrix()
+    goals = np.tile(np.eye(4), (4, 1, 1))
+    goals[:, :3, :3] = Rotation.from_euler("y", 80.0, degrees=True).as_matrix() @ spin
+    goals[:, 0, 3] = [0.0, 0.01, 0.02, 0.03]
+    start = goals[0].copy()
+    way = continuous(goals, start, step_deg=5.0)
+    turns = [rotation_angle_deg(a[:3, :3].T @ b[:3, :3]) for a, b in zip(way[:-1], way[1:])]
+    assert max(turns) < 5.0 and rotation_angle_deg(start[:3, :3].T @ way[0][:3, :3]) < 1e-4
+    assert np.allclose(way[:, :3, 3], goals[:, :3, 3])
+    assert np.allclose(way[:, :3, 2], goals[:, :3, 2])  # the axis as the parse has it
+    # A flipped start (a gear face down) keeps the flip.
+    flipped = start @ np.diag([1.0, -1.0, -1.0, 1.0])
+    assert np.allclose(continuous(goals, flipped, flip=True)[:, :3, 2], -goals[:, :3, 2])

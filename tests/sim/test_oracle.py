@@ -77,3 +77,22 @@ def test_the_tray_goal_keeps_the_hand_upright(assets_dir):
         rec_R_tcp = R @ tcp_T_obj[:3, :3].T
         assert np.allclose(rec_R_tcp[:, 2], [0.0, 0.0, -1.0], atol=1e-9), roll_deg
     env.close()
+
+
+def test_the_tilt_into_a_tray_is_the_least_for_the_cell_unless_asked_for_more(assets_dir):
+    """The oracle tilts a cell just enough for its far end to clear the far wall; a demonstrator
+    asks for more (CatBC keeps the demo's orientation, and stubbier test cells need more)."""
+    env = make_env("battery_assembly", assets_dir=assets_dir)
+    env.reset(seed=0, options=dict(instance="battery5"))
+    oracle = Oracle(env, OracleConfig(seed=0))
+    R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # along the tray
+
+    def tilt_deg(waypoint):  # the cell's axis above the tray's floor
+        return np.degrees(np.arcsin(waypoint[2, 2]))
+
+    least = [tilt_deg(w) for w in oracle.insertion_waypoints(R, None)]
+    asked = [tilt_deg(w) for w in oracle.insertion_waypoints(R, None, min_tilt_deg=18.0)]
+    env.close()
+    assert 5.0 < least[0] < 18.0
+    assert np.allclose(asked[:3], 18.0) and np.isclose(asked[3], 9.0) and np.isclose(asked[4], 0.0)
+    assert np.allclose(least[3:], [least[0] / 2, 0.0])

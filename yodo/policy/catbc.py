@@ -67,3 +67,19 @@ def choose_goal(goals: np.ndarray, current: np.ndarray, feasible: Callable[[np.n
         if answer is not None:
             return int(i), answer
     return None
+
+
+def continuous(goals: np.ndarray, start: np.ndarray, *, step_deg: float = 5.0,
+               flip: bool = False) -> np.ndarray:
+    """(K, 4, 4) each goal's equivalent nearest the one before it, the first nearest start.
+
+    A parsed demo's turn about the symmetry axis is unobservable and may jump between
+    sub-goals (a cell's by 120 degrees as the tracker's model fit gives way to the end's); a
+    hand that followed the jumps would roll about the cell's axis for nothing."""
+    out, before = [], np.asarray(start, np.float64)
+    for goal in goals:
+        options = symmetric_goals(goal, step_deg=step_deg, flip=flip)
+        before = options[by_distance(options, before)[0]]
+        out.append(before)
+    return np.stack(out) if out else np.zeros((0, 4, 4))
+

@@ -46,7 +46,7 @@ from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds
 from yodo.perception.cloud import HALF_TURN, backproject, invert, transform
 from yodo.perception.robot_mask import RobotMasker
 from yodo.planning.motion import ArmMotion, MotionFailure
-from yodo.policy.catbc import GOAL_FLIP, choose_goal, symmetric_goals
+from yodo.policy.catbc import GOAL_FLIP, choose_goal, continuous, symmetric_goals
 from yodo.policy.first_look import FirstLook, first_look
 from yodo.policy.observe import ObserveConfig, robot_free
 from yodo.policy.reprojection import DemoTrajectory
@@ -598,8 +598,8 @@ class YodoPolicy:
         joint limits and whose way in (``path_checks`` sub-goals, the last among them) has IK."""
         cfg, targets = self.cfg, self.look.targets
         key = targets[0]
-        options = symmetric_goals(key, step_deg=cfg.symmetry_step_deg,
-                                  flip=GOAL_FLIP.get(self.task, False))
+        flip = GOAL_FLIP.get(self.task, False)
+        options = symmetric_goals(key, step_deg=cfg.symmetry_step_deg, flip=flip)
         now = self.arm.fk(q_from) @ self._hand_T_box
         checked = np.unique(np.linspace(1, len(targets) - 1, min(cfg.path_checks, len(targets) - 1))
                             .round().astype(int)) if len(targets) > 1 else []
@@ -613,8 +613,11 @@ class YodoPolicy:
             if not res.success or not self.arm.within_limits(res.q, room):
                 return None
             q = res.q
-            for k in checked:
-                step = self.motion.ik(self._tcp(targets[k] @ sym), q)
+            # CatBC takes each sub-goal's equivalent near the object's orientation, not the
+            # parse's arbitrary turn about the symmetry axis: so is the way in checked.
+            for way in continuous(targets[checked], goal, step_deg=cfg.symmetry_step_deg,
+                                  flip=flip):
+                step = self.motion.ik(self._tcp(way), q)
                 if not step.success or not self.arm.within_limits(step.q, room / 3):
                     return None
                 q = step.q

@@ -273,12 +273,17 @@ class Oracle:
         # negative end (the standing check fails one on its nub: "reversed").
         return [rot("z", a) for a in yaws]
 
-    def insertion_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
-        """Object poses in the receptacle frame: keypose, approach, then through contact."""
+    def insertion_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray,
+                            min_tilt_deg: float = 0.0) -> list[np.ndarray]:
+        """Object poses in the receptacle frame: keypose, approach, then through contact.
+
+        ``min_tilt_deg``: battery assembly's tilt on the way in is at least this (the oracle's
+        own is just enough for its cell's far end to clear the far wall).
+        """
         env, d = self.env, self.cfg.keypose_distance_m
         ep = env.episode
         if env.task_name == "battery_assembly":
-            return self._assembly_waypoints(R, tcp_T_obj)
+            return self._assembly_waypoints(R, tcp_T_obj, np.radians(min_tilt_deg))
         # Height of the object's origin above its lowest point in orientation R.
         rise = -(box_corners(ep.instance["bounds_m"]) @ R.T)[:, 2].min()
         if env.task_name == "gear_insertion":
@@ -290,7 +295,8 @@ class Oracle:
             levels = [top + d, top + 10 * MM, top + 0.5 * MM]
         return [pose(R, [0.0, 0.0, z + rise]) for z in levels]
 
-    def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray) -> list[np.ndarray]:
+    def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray,
+                            min_tilt: float = 0.0) -> list[np.ndarray]:
         """Flat end first, tilted just enough for the far end to clear the far wall: down in
         front of the spring, push it 3 mm past its seated length, level the cell about its
         flat end (the far end drops inside the tray), then let go; the spring seats it.
@@ -309,6 +315,7 @@ class Oracle:
 
         rim_above_axis = tray["wall_height_mm"] * MM - r
         tilt = np.arcsin(min(1.0, (r + rim_above_axis + 2 * MM) / length)) + np.radians(2)
+        tilt = max(tilt, min_tilt)
         # The tilted flat end's upper rim reaches r sin(tilt) back towards the spring.
         x_out = anchor_x + spring["free_length_m"] + r * np.sin(tilt) + 2 * MM
         # 3 mm past the seated length: the compliance device gives way about 1 mm to the spring.

@@ -53,3 +53,26 @@ def test_a_demo_that_keeps_failing_is_an_error(assets_dir, tmp_path, monkeypatch
         record(RecordDemoConfig(task="gear_insertion", strategy="human_naive", attempts=2,
                                 assets_dir=str(assets_dir), out_dir=str(tmp_path)))
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_a_person_tilts_a_cell_well_in_and_presses_it_onto_the_tray_floor(assets_dir):
+    """The assembly demo goes in tilted by a person's angle, not the least its cell needs
+    (CatBC keeps the demo's orientation), and ends with the levelled cell pressed below the
+    oracle's last waypoint before letting go (a cell let go above the floor stays wedged)."""
+    from yodo.sim.demonstrator.strategies import HUMAN_CELL_TILT_DEG, PRESS_DOWN_M, human_path
+    from yodo.sim.oracle import Oracle
+    from yodo.sim.oracle_stage import make_env
+
+    env = make_env("battery_assembly", assets_dir=assets_dir)
+    env.reset(seed=0, options=dict(instance="cell_a"))
+    path, obj_T_grip, _ = human_path(env, "human_naive", np.random.default_rng(0))
+    rec_T_world = np.linalg.inv(env.receptacle_pose)
+    release = next(t for t, name in path.events if name == "release")
+    held = rec_T_world @ path.pose(release - 1e-6, tremor=False) @ np.linalg.inv(obj_T_grip)
+    tilts = [np.degrees(np.arcsin((rec_T_world @ s.end @ np.linalg.inv(obj_T_grip))[2, 2]))
+             for s in path.segments]
+    last = Oracle(env).insertion_waypoints(held[:3, :3], None)[-1]
+    env.close()
+    assert np.isclose(max(tilts), HUMAN_CELL_TILT_DEG, atol=0.1)
+    assert np.isclose(held[2, 3], last[2, 3] - PRESS_DOWN_M, atol=1e-6)
+    assert np.isclose(held[2, 2], 0.0, atol=1e-6)  # levelled

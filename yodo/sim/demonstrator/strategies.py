@@ -4,7 +4,9 @@ paths (human) built from the scene's ground truth (a person sees the scene).
 - battery standing, ``human_naive``: pinch the lying cell across its middle, turn it upright
   negative end down on the way, set it on the platform, let go;
 - battery assembly, ``human_naive``: in tilted, negative end low, press the negative end on the
-  spring plate along the tray, lower the positive end in, let go (the spring seats it);
+  spring plate along the tray, lower the positive end in, press the cell onto the floor, let go
+  (the spring seats it). A person tilts the cell well clear of the far wall
+  (``HUMAN_CELL_TILT_DEG``), not by the least angle its own length allows;
 - gear insertion, ``human_naive``: top-down onto the shaft, down to the shaft's base;
 - gear insertion, ``human_pivot``: tilted by 15-25 degrees, the bore's lower edge hooked over
   the far side of the shaft top, pivoted level about it while sliding down, then down;
@@ -33,6 +35,13 @@ STRATEGIES = {
 LIFT_M = 0.06
 START_ABOVE_M = 0.12  # the hand waits this far above (and behind) the object, out of contact
 RETREAT_M = 0.10
+# CatBC keeps the demo's orientation, so the demo's tilt decides which cells clear the far wall:
+# at the least tilt for the demo's cell (12 degrees), every test cell stubbier than it ended
+# `outside` (docs/trials.md).
+HUMAN_CELL_TILT_DEG = 18.0
+# How far below the levelled cell's waypoint (0.5 mm above the floor) a person presses it down:
+# the grip's give (``HandConfig``) leaves it resting on the floor.
+PRESS_DOWN_M = 0.002
 PALM_DIRECTION = np.array([-1.0, 0.0, 1.0]) / np.sqrt(2)  # where the palm is, in the grip frame
 
 
@@ -167,13 +176,18 @@ def human_path(env, strategy: str, rng: np.random.Generator, motion_cfg=None):
         waypoints = _pivot_waypoints(env, R, rng, d)
         contact_from = 2
     else:
-        waypoints = oracle.insertion_waypoints(R, None)
+        waypoints = oracle.insertion_waypoints(R, None, min_tilt_deg=HUMAN_CELL_TILT_DEG)
         contact_from = 2
     if env.task_name == "battery_assembly":
         # A person presses until the spring gives well past half its travel: 2 mm further than
         # the robot's waypoint, for the give of the hand's own grip.
         for wp in waypoints[2:]:
             wp[0, 3] -= 2 * MM
+        # And presses the levelled cell onto the floor before letting go: the spring's plate
+        # holds up the end it touches, and a cell let go above the floor stays wedged there.
+        down = waypoints[-1].copy()
+        down[2, 3] -= PRESS_DOWN_M
+        waypoints.append(down)
     world_T_rec = env.receptacle_pose
     hand_at = [world_T_rec @ wp @ obj_T_grip for wp in waypoints]
     path.to(hand_at[0], speed="free", label="transport")
