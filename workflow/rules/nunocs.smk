@@ -14,6 +14,10 @@ rule datagen:
         samples=config["nunocs"]["samples"],
         seed=config["seed"],
     threads: 2
+    # First of all: the nets, the parses and most trial jobs wait on it, and a two-core job
+    # starts only when both cores are free at once. Without a priority the gear data waited
+    # behind the one-core jobs for over 100 minutes of a timed run (docs/studies_and_report.md).
+    priority: 20
     resources:
         mem_mb=4000,
         # 517-562 s for 8000 samples on 2 workers.
@@ -65,6 +69,7 @@ rule train_nunocs:
         overrides="",
     # One torch thread: on 2 shared cores, 2 threads ran ~5x slower than 1 under load.
     threads: 1
+    priority: 10  # the longest one-core jobs, at the head of the parses and most trials
     resources:
         mem_mb=TRAIN_MEM_MB,
         runtime=TRAIN_RUNTIME["nunocs"][config["profile"]],

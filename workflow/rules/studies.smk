@@ -20,6 +20,7 @@ rule study_train_nunocs:
         out_dir=lambda w, output: parent(output.model),
         overrides=lambda w: " ".join(study(w.study).get("nunocs", [])),
     threads: 1
+    priority: 10  # as train_nunocs: long, and ahead of a study's parses and trials
     resources:
         mem_mb=TRAIN_MEM_MB,
         runtime=TRAIN_RUNTIME["nunocs"][config["profile"]],
