@@ -82,4 +82,3 @@ def continuous(goals: np.ndarray, start: np.ndarray, *, step_deg: float = 5.0,
         before = options[by_distance(options, before)[0]]
         out.append(before)
     return np.stack(out) if out else np.zeros((0, 4, 4))
-

@@ -297,7 +297,8 @@ class Oracle:
 
     def _assembly_waypoints(self, R: np.ndarray, tcp_T_obj: np.ndarray,
                             min_tilt: float = 0.0) -> list[np.ndarray]:
-        """Flat end first, tilted just enough for the far end to clear the far wall: down in
+        """Flat end first, tilted just enough for the far end to clear the far wall (or by
+        ``min_tilt``, radians, where that is more): down in
         front of the spring, push it 3 mm past its seated length, level the cell about its
         flat end (the far end drops inside the tray), then let go; the spring seats it.
 
