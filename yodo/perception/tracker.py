@@ -96,6 +96,9 @@ class TrackerConfig:
     # for categories known to be rotationally symmetric about z (gears, cells: NUNOCS's
     # symmetry); it keeps out a hand or finger touching the object that a box's corners let in.
     gate: str = "cylinder"
+    # The gate's margin along the symmetry axis (cylinder gate): a tray's spring plate pressed
+    # on a cell's end lies just beyond it and, let in, drew the fit 2-3 mm along the axis.
+    axial_margin_m: float = 0.002
     roi_margin_px: int = 12
     max_corners: int = 120
     corner_quality: float = 0.005
@@ -108,7 +111,7 @@ class TrackerConfig:
     keyframe_angle_deg: float = 10.0
     keyframe_capacity: int = 15
     keyframe_min_confidence: float = 0.6
-    model_keyframes: int = 2
+    model_keyframes: int = 8
     model_previous: bool = True
     # Scene points where the first keyframe or one of this many nearest keyframes saw empty
     # space (relative to the object) are not the object: a rigid object's points never move
@@ -163,6 +166,7 @@ class TrackerConfig:
     # predicted, in space seen empty. (Not after that: a hand that shoves an object lying on
     # the table moves it 2 cm a frame, and the place it left is then often still half covered.)
     released_frames: int = 30
+    uncovered_growth: float = 0.25
     rest_jump_m: float = 0.01
     rest_left_share: float = 0.1
     seed: int = 0
@@ -177,7 +181,7 @@ def validate(cfg: TrackerConfig, prefix: str = "tracker") -> None:
         v = getattr(cfg, name)
         require(math.isfinite(v) and v > 0, k(name), f"must be > 0, got {v!r}")
     for name in ("box_margin_m", "recovery_margin_m", "unknown_box_pad_m", "background_tol_m",
-                 "background_tol_rel", "slide_min_gain"):
+                 "background_tol_rel", "slide_min_gain", "uncovered_growth", "axial_margin_m"):
         v = getattr(cfg, name)
         require(math.isfinite(v) and v >= 0, k(name), f"must be >= 0, got {v!r}")
     require(len(cfg.icp_distances_m) > 0 and all(d > 0 for d in cfg.icp_distances_m),
@@ -389,6 +393,7 @@ class Tracker:
         self._hand = None
         self._hand_T_obj = None  # held: the filtered pose of the object in the hand
         self._since_held = 10 ** 9  # frames since the hand last held the object
+        self._let_go_at = None  # world_T_object where the hand last let go of it
         self._index = 0
         self._poor = 0
         self._lost, self._reason = False, ""
@@ -434,6 +439,8 @@ class Tracker:
         if held:
             self._since_held = 0
         else:
+            if self._since_held == 0:
+                self._let_go_at = self._pose.copy()
             self._hand_T_obj = None
             self._since_held += 1
         world_T_pred = self.predict(world_T_hand)
@@ -445,7 +452,8 @@ class Tracker:
         except PerceptionError as e:
             return self._poor_frame(frame, str(e), world_T_pred, held, None, None)
         cam_T_world = invert(np.asarray(frame.world_T_camera, np.float64))
-        if not held and self._still(depth, frame.world_T_camera):
+        if not held and self._still(depth, frame.world_T_camera) and \
+                not self._uncovered(depth, K, cam_T_world):
             # Nothing the image shows of the object has moved since the last fitted frame: it
             # lies where it was. Fitting again would only add the fit's own jitter, which the
             # keyframes then take in (a small gear drifted 6 mm and 10 degrees under a
@@ -513,7 +521,11 @@ class Tracker:
         if held and jump > cfg.hand_slack_m:
             return self._poor_frame(frame, f"fit {1e3 * jump:.0f} mm from the hand's prediction",
                                     world_T_pred, held, depth, cam_T_world, inliers=inliers)
-        if not held and self._since_held <= cfg.released_frames and jump > cfg.rest_jump_m:
+        # Measured from where the hand let go, not from the last frame: a cell let go upright
+        # on its platform sank 15 mm down its axis in two fits of 7 mm each as the hand drew
+        # back (battery8 standing).
+        if not held and self._since_held <= cfg.released_frames and \
+                self._apart(cam_T_obj, cam_T_world @ self._let_go_at) > cfg.rest_jump_m:
             stay = evidence(cam_T_pred)
             if stay.in_free_space < cfg.rest_left_share * stay.model or \
                     not self._beats(evidence, cam_T_obj, cam_T_pred):
@@ -616,6 +628,19 @@ class Tracker:
         # tolerance, but all its pixels move together.
         return bool(np.mean(np.abs(diff) < tol[unhidden]) >= cfg.still_agree
                     and abs(float(np.median(diff))) < cfg.still_median_m)
+
+    def _uncovered(self, depth, K, cam_T_world) -> bool:
+        """Just let go of, whether the hand drawing back has uncovered more of the object than
+        its last fit saw: a still object is fitted again then, on the fuller view."""
+        cfg = self.cfg
+        if self._since_held > cfg.released_frames or cfg.uncovered_growth <= 0:
+            return False
+        cam_T_obj = cam_T_world @ self._pose
+        roi = self._roi(K, cam_T_obj, cfg.box_margin_m)
+        if roi is None:
+            return False
+        pts, _ = self._segment(depth, K, cam_T_obj, roi, cfg.box_margin_m, self._mask)
+        return len(pts) > (1.0 + cfg.uncovered_growth) * self._still_ref[3]
 
     def _left_view(self, frame, world_T_pred, held) -> TrackResult:
         """Out of view: lost, unless the hand holds it (it comes back where the hand brings it)."""
@@ -798,7 +823,10 @@ class Tracker:
         return backproject(depth, K, pix)
 
     def _inside(self, local: np.ndarray, margin: float) -> np.ndarray:
-        inside = np.all((local >= self._lo - margin) & (local <= self._hi + margin), axis=1)
+        pad = np.full(3, margin)
+        if self.cfg.gate == "cylinder":
+            pad[2] = min(margin, self.cfg.axial_margin_m)
+        inside = np.all((local >= self._lo - pad) & (local <= self._hi + pad), axis=1)
         if self.cfg.gate == "cylinder":
             c = (self._lo[:2] + self._hi[:2]) / 2
             r = (self._hi[:2] - self._lo[:2]) / 2 + margin
