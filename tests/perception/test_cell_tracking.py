@@ -1,5 +1,6 @@
-"""The tracker in the cell, on a recorded oracle episode: the object at rest under the arm, the
-grasp and lift, fast transport with the hand as the prior."""
+"""The tracker in the cell, on recorded oracle episodes: the object at rest under the arm, the
+grasp and lift, fast transport with the hand as the prior, and a cell let go upright on its
+platform."""
 
 from __future__ import annotations
 
@@ -13,6 +14,24 @@ from yodo.perception.cell_tracking import CellTrackingConfig, holds_object, vali
 
 def _phase(rec, name):
     return np.flatnonzero(rec.phase == name)
+
+
+def _record(assets_dir, task, seed, **options):
+    from yodo.sim.oracle_stage import make_env
+    from yodo.sim.recording import record_oracle_episode
+
+    env = make_env(task, assets_dir=str(assets_dir))
+    try:
+        rec = record_oracle_episode(env, seed=seed, options=options)
+    finally:
+        env.close()
+    assert rec.meta["oracle_success"]
+    return rec
+
+
+def _held(rec):
+    return np.array([holds_object(rec.opening_cmd_m[i], rec.opening_m[i])
+                     for i in range(len(rec))])
 
 
 def test_at_rest_under_the_approaching_arm_the_object_is_not_lost(gear_recording):
@@ -56,6 +75,17 @@ def test_carried_at_40mm_a_frame_the_hand_prior_keeps_the_track(gear_recording):
     # The prior is what keeps it: the same frames without it lose the gear or place it far off.
     err0, _, lost0, _ = track_recording(rec, frames=frames, hand_prior=False)
     assert lost0.any() or err0[carried, 0].max() > 10.0
+
+
+def test_a_cell_let_go_upright_stays_where_the_hand_left_it(assets_dir):
+    # battery8 let go on its platform, its top end uncovered as the hand draws back: two fits
+    # under 1 cm each once sank it 15 mm down its axis into the platform, and it stayed there.
+    rec = _record(assets_dir, "battery_standing", 872334325, instance="battery8")
+    err, _, lost, _ = track_recording(rec)
+    held = _held(rec)[1:]
+    after = np.arange(len(held)) > np.flatnonzero(held)[-1]
+    assert not lost.any() and after.sum() > 20
+    assert err[after, 0].max() < 2.0 and err[after, 1].max() < 2.0
 
 
 def test_holding_is_read_off_the_command_and_the_opening():

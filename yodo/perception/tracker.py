@@ -96,8 +96,9 @@ class TrackerConfig:
     # for categories known to be rotationally symmetric about z (gears, cells: NUNOCS's
     # symmetry); it keeps out a hand or finger touching the object that a box's corners let in.
     gate: str = "cylinder"
-    # The gate's margin along the symmetry axis (cylinder gate): a tray's spring plate pressed
-    # on a cell's end lies just beyond it and, let in, drew the fit 2-3 mm along the axis.
+    # The gate's margin along the symmetry axis (cylinder gate): what lies beyond a cell's end
+    # face (a tray's spring plate pressed on it) draws the fit along the axis. The cell suite's
+    # last inch: 0.61 mm at 3 mm, 0.56 at 2 mm and at 1 mm, a cell turned over at 0.5 mm.
     axial_margin_m: float = 0.002
     roi_margin_px: int = 12
     max_corners: int = 120
