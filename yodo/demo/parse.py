@@ -49,6 +49,7 @@ from yodo.perception.cell_tracking import CellTracker, CellTrackingConfig, holds
 from yodo.perception.cloud import (HALF_TURN, PerceptionError, backproject, invert, o3d_cloud,
                                   transform)
 from yodo.perception.segmentation import SegmentationConfig, object_on_table
+from yodo.perception.tracker import TrackerConfig
 from yodo.policy.observe import robot_free
 
 log = logging.getLogger("yodo.parse_demo")
@@ -95,7 +96,11 @@ class ParseDemoConfig:
     segmentation: SegmentationConfig = field(default_factory=lambda: SegmentationConfig(
         background_tol_m=0.001, background_tol_rel=0.001))
     refine: RefineConfig = field(default_factory=RefineConfig)
-    tracking: CellTrackingConfig = field(default_factory=CellTrackingConfig)
+    # Four keyframes in the tracker's local model, not the cell's eight: a person's palm hides
+    # the cell as it turns it upright, and with eight the standing demo's sub-goals came out
+    # 2.8 mm / 5.6 degrees off (four: 0.02 mm / 0.06; docs/demonstrations.md).
+    tracking: CellTrackingConfig = field(default_factory=lambda: CellTrackingConfig(
+        tracker=TrackerConfig(model_keyframes=4)))
 
 
 def validate(cfg: ParseDemoConfig) -> None:
