@@ -61,16 +61,25 @@ def assets_dir(built_assets, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def gear_recording(assets_dir):
-    """One whole oracle gear-insertion episode recorded in the cell (about 7 s)."""
+def record_in_cell(assets_dir):
+    """record_in_cell(task, seed, **options): one whole oracle episode recorded in the cell."""
     from yodo.sim.oracle_stage import make_env
     from yodo.sim.recording import record_oracle_episode
 
-    env = make_env("gear_insertion", assets_dir=str(assets_dir))
-    try:
-        return record_oracle_episode(env, seed=2, options=dict(instance="gear2", clearance_mm=0.5))
-    finally:
-        env.close()
+    def record(task: str, seed: int, **options):
+        env = make_env(task, assets_dir=str(assets_dir))
+        try:
+            return record_oracle_episode(env, seed=seed, options=options)
+        finally:
+            env.close()
+
+    return record
+
+
+@pytest.fixture(scope="session")
+def gear_recording(record_in_cell):
+    """One whole oracle gear-insertion episode recorded in the cell (about 7 s)."""
+    return record_in_cell("gear_insertion", 2, instance="gear2", clearance_mm=0.5)
 
 
 @pytest.fixture(scope="session")

@@ -16,19 +16,6 @@ def _phase(rec, name):
     return np.flatnonzero(rec.phase == name)
 
 
-def _record(assets_dir, task, seed, **options):
-    from yodo.sim.oracle_stage import make_env
-    from yodo.sim.recording import record_oracle_episode
-
-    env = make_env(task, assets_dir=str(assets_dir))
-    try:
-        rec = record_oracle_episode(env, seed=seed, options=options)
-    finally:
-        env.close()
-    assert rec.meta["oracle_success"]
-    return rec
-
-
 def _held(rec):
     return np.array([holds_object(rec.opening_cmd_m[i], rec.opening_m[i])
                      for i in range(len(rec))])
@@ -77,10 +64,11 @@ def test_carried_at_40mm_a_frame_the_hand_prior_keeps_the_track(gear_recording):
     assert lost0.any() or err0[carried, 0].max() > 10.0
 
 
-def test_a_cell_let_go_upright_stays_where_the_hand_left_it(assets_dir):
+def test_a_cell_let_go_upright_stays_where_the_hand_left_it(record_in_cell):
     # battery8 let go on its platform, its top end uncovered as the hand draws back: two fits
     # under 1 cm each once sank it 15 mm down its axis into the platform, and it stayed there.
-    rec = _record(assets_dir, "battery_standing", 872334325, instance="battery8")
+    rec = record_in_cell("battery_standing", 872334325, instance="battery8")
+    assert rec.meta["oracle_success"]
     err, _, lost, _ = track_recording(rec)
     held = _held(rec)[1:]
     after = np.arange(len(held)) > np.flatnonzero(held)[-1]

@@ -99,6 +99,7 @@ class TrackerConfig:
     # The gate's margin along the symmetry axis (cylinder gate): what lies beyond a cell's end
     # face (a tray's spring plate pressed on it) draws the fit along the axis. The cell suite's
     # last inch: 0.61 mm at 3 mm, 0.56 at 2 mm and at 1 mm, a cell turned over at 0.5 mm.
+    # It caps every margin the gate is asked for along the axis, the recovery search's included.
     axial_margin_m: float = 0.002
     roi_margin_px: int = 12
     max_corners: int = 120
