@@ -39,6 +39,78 @@ def test_without_the_fingers_joint_states_the_hold_stays():
     np.testing.assert_array_equal(policy._hand_T_box, hold)
 
 
+def _slipped(policy, tilt_deg: float, shift_m: float = 0.0) -> np.ndarray:
+    """The tracker's hold tilted by tilt_deg about the closing axis (the TCP's y), and shifted,
+    since the fingers closed; returns the hold the policy had then."""
+    from scipy.spatial.transform import Rotation
+
+    hold = np.eye(4)
+    hold[:3, 3] = [0.0, 0.0002, 0.03]
+    seen_then = hold.copy()
+    seen_then[:3, 3] += [0.0006, 0.0, 0.0]  # the tracker's own bias, which the change cancels
+    # The tracker's box turned about the object's axis against the policy's (it does not see
+    # that turn): the change is the hand's, whatever the turn.
+    seen_then[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(150.0)]).as_matrix()
+    pivot = np.eye(4)
+    pivot[:3, :3] = Rotation.from_rotvec([0.0, np.radians(tilt_deg), 0.0]).as_matrix()
+    pivot[:3, 3] = [shift_m, 0.0, 0.0]
+    policy._hand_T_box, policy._lifted, policy._seen = hold.copy(), (hold, seen_then), pivot @ seen_then
+    policy._slip()
+    return hold
+
+
+def _tilt_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(a[:3, 2] @ b[:3, 2], -1.0, 1.0))))
+
+
+def test_a_slip_in_the_fingers_on_the_way_to_the_keypose_is_taken():
+    policy = _policy(None)
+    hold = _slipped(policy, 12.0)
+    assert abs(policy.slip_deg - 12.0) < 1e-6
+    assert abs(_tilt_deg(policy._hand_T_box, hold) - 12.0) < 1e-6
+    seen = policy._seen
+    # The hold's axis is where the tracker now sees it against the hand.
+    assert _tilt_deg(policy._hand_T_box, seen) < 1e-6
+
+
+def test_a_change_within_the_trackers_error_on_the_way_leaves_the_hold_rigid():
+    policy = _policy(None)
+    hold = _slipped(policy, 3.0, shift_m=0.003)
+    assert abs(policy.slip_deg - 3.0) < 1e-6
+    np.testing.assert_array_equal(policy._hand_T_box, hold)
+
+
+def test_a_tilt_past_what_a_held_object_does_is_the_trackers_and_is_left_out():
+    policy = _policy(None)
+    hold = _slipped(policy, 50.0)
+    np.testing.assert_array_equal(policy._hand_T_box, hold)
+    policy = _policy(None, hold_slip_deg=None)  # the slip check off: held rigid
+    hold = _slipped(policy, 12.0)
+    np.testing.assert_array_equal(policy._hand_T_box, hold)
+
+
+def test_the_hold_follows_the_trackers_shift_in_the_hand_whatever_its_turn_about_the_axis():
+    from scipy.spatial.transform import Rotation
+
+    policy = _policy(None)
+    base = np.eye(4)
+    base[:3, 3] = [0.0, 0.0, 0.02]
+    for turn_deg in (0.0, 90.0, 180.0, 237.0):
+        seen_then = base.copy()
+        seen_then[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(turn_deg)]).as_matrix()
+        seen = seen_then.copy()
+        seen[:3, 3] += [0.0015, -0.0005, 0.0]  # pushed across the shaft in the hand
+        policy._reference = (base.copy(), seen_then)
+        policy._follow(seen)
+        np.testing.assert_allclose(policy._hand_T_box[:3, 3], [0.0015, -0.0005, 0.02], atol=1e-12)
+        np.testing.assert_allclose(policy._hand_T_box[:3, :3], np.eye(3), atol=1e-12)
+    seen = seen_then.copy()
+    seen[:3, 3] += [0.0004, 0.0, 0.0]  # within the tracker's error
+    policy._hand_T_box = None
+    policy._follow(seen)
+    np.testing.assert_array_equal(policy._hand_T_box, base)
+
+
 def test_the_turn_for_the_second_look_points_an_end_at_the_camera():
     from scipy.spatial.transform import Rotation
 

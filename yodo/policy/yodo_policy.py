@@ -9,10 +9,11 @@ the tracker off (Ours-no-tracking).
    (``_look_at_the_ends``); turned over, it is set down and grasped anew where its grasp has no
    goal the other way round.
 3. In-hand pose: the pre-grasp estimate carried by the hand. Ours moves it by the tracker's
-   change of the hold (started on the first frame's mask and pose) across the closing of the
-   fingers and from the keypose on, where that change exceeds the tracker's own error
-   (``_refer``, ``_moved_hold``), and once the fingers have closed centres it between the pads
-   along the closing axis, from their joint states (``_centre_between_fingers``);
+   change of the hold in the hand's frame (started on the first frame's mask and pose) across
+   the closing of the fingers and from the keypose on, where that change exceeds the tracker's
+   own error (``_refer``, ``_moved_hold``), and by a tilt past ``hold_slip_deg`` from the lift
+   to the keypose (``_slip``); once the fingers have closed it centres it between the pads
+   along the closing axis, from their joint states (``_centre_between_fingers``).
    Ours-no-tracking carries it rigidly.
 4. Long-range motion: RRT* to the keypose (sub-goal 0), in the perceived planning world.
 5. CatBC: per sub-goal, the TCP pose that puts the object (as the hand holds it now) on the
@@ -57,6 +58,17 @@ from yodo.robot.kinematics import IKConfig, shared_arm_model
 PHASES = ("perception", "grasp", "planning", "catbc")
 
 
+def hold_change(seen_then: np.ndarray, seen: np.ndarray) -> tuple[np.ndarray, Rotation]:
+    """How the tracker's hold (tcp_T_box) moved from seen_then to seen, in the hand's frame: the
+    shift of the box's centre and the least rotation of its axis (category z). Not in the box's
+    own frame: the tracker's box and the policy's differ by a turn about the object's axis (the
+    tracker does not see that turn, and it wanders as the hold is re-measured), and a change
+    taken in the box's frame turns with it, a tilt or a shift the wrong way (docs/trials.md,
+    "A slip on the way")."""
+    turn = Rotation.align_vectors(seen[None, :3, 2], seen_then[None, :3, 2])[0]
+    return seen[:3, 3] - seen_then[:3, 3], turn
+
+
 def end_to_camera_yaw(world_T_box: np.ndarray, camera_xyz: np.ndarray) -> float:
     """The turn about the vertical through a lying box's centre (radians, the smaller of the
     two, |turn| <= 90 degrees) that points one of its ends at the camera: its axis then lies
@@ -94,9 +106,16 @@ class YodoPolicyConfig:
     hold_deadband_m: float = 0.001
     hold_deadband_deg: float = 2.0
     # A change of the hold past this is the tracker's, not the object's: it is dropped for the
-    # trial and the hold goes back to the one it moved from (docs/trials.md).
+    # trial and the hold goes back to the one it moved from (docs/trials.md). A cell stood up
+    # pivots in the fingers by 20 degrees and more over the last inch, tracked to 0.5 degrees
+    # ("A slip on the way"): the tilt's bound is past that.
     hold_max_shift_m: float = 0.01
-    hold_max_tilt_deg: float = 20.0
+    hold_max_tilt_deg: float = 45.0
+    # A tilt of the hold from the lift to the keypose past this, as the tracker sees it with the
+    # arm still at the keypose, is the object's slip in the fingers, not the tracker's error: a
+    # lying cell turned upright pivots 7-19 degrees where the tracker stays 0.1-3.6 degrees off
+    # (docs/trials.md, "A slip on the way"). None: the hold is held rigid from lift to keypose.
+    hold_slip_deg: Optional[float] = 5.0
     # Ours: once the fingers have closed, the object's centre along the closing axis is midway
     # between the pads (the fingers' joint states; every grasp is across the object's middle).
     # The tracker's change there is within its error; the fingers' is not (docs/trials.md).
@@ -179,6 +198,8 @@ class YodoPolicy:
         self._hand_T_box = None  # the hold the policy acts on: tcp_T_box
         self._seen = None  # the tracker's latest usable hold
         self._reference = None  # (the hold then, the tracker's hold then): see _refer
+        self._lifted = None  # (the hold, the tracker's hold) once the fingers closed: see _slip
+        self.slip_deg = None  # the hold's tilt from the lift to the keypose, as the tracker saw it
         self._pending = []  # tracker results not yet usable: (ready time, hold)
         self._turned = np.eye(4)  # the tracker's box to the policy's: a half turn once the look turns the cell over
         self._tracker_dropped_s = None  # when a change of hold past belief ended the tracking
@@ -215,20 +236,16 @@ class YodoPolicy:
         self._hand_T_box = moved
 
     def _moved_hold(self, base: np.ndarray, seen_then: np.ndarray, seen: np.ndarray) -> np.ndarray:
-        """The hold base moved as the tracker's hold moved from seen_then to seen, where the
-        move is larger than the tracker's own error (``hold_deadband_m`` / ``_deg``): a smaller
-        one is the tracker's, not the object's. The object's turn about its own axis is left
-        out: the tracker does not see it."""
+        """The hold base moved as the tracker's hold moved from seen_then to seen
+        (``hold_change``), where the move is larger than the tracker's own error
+        (``hold_deadband_m`` / ``_deg``): a smaller one is the tracker's, not the object's."""
         cfg = self.cfg
-        moved = base @ np.linalg.inv(seen_then) @ seen
-        shift = np.linalg.norm(moved[:3, 3] - base[:3, 3])
-        za, zb = base[:3, 2], moved[:3, 2]
-        tilt = np.degrees(np.arccos(np.clip(za @ zb, -1.0, 1.0)))
-        if shift < cfg.hold_deadband_m and tilt < cfg.hold_deadband_deg:
+        shift, turn = hold_change(seen_then, seen)
+        if np.linalg.norm(shift) < cfg.hold_deadband_m and np.degrees(turn.magnitude()) < cfg.hold_deadband_deg:
             return base
-        out = moved.copy()
-        turn = Rotation.align_vectors(zb[None], za[None])[0]  # the least rotation za -> zb
+        out = base.copy()
         out[:3, :3] = turn.as_matrix() @ base[:3, :3]
+        out[:3, 3] = base[:3, 3] + shift
         return out
 
     def _track(self) -> None:
@@ -290,8 +307,11 @@ class YodoPolicy:
         self._enter("planning")
         self.motion.move_free(self.arm.fk(key_q), self._attached_world(), key_q)
         self._enter("catbc")
-        if cfg.tracking and cfg.track_last_inch:
-            self._refer()
+        if cfg.tracking:
+            self._fresh()
+            self._slip()
+            if cfg.track_last_inch:
+                self._refer(fresh=False)
         self._mark("keypose")
         self._catbc(subgoals)
         self.motion.hold(cfg.arrive_s)
@@ -398,9 +418,10 @@ class YodoPolicy:
         self.motion.gripper(0.0, cfg.grasp_close_s)
         if cfg.tracking:  # closing the fingers moves the object: how, the tracker says
             self._fresh()
-            self._reference = None  # from here to the keypose the hold is held rigid
+            self._reference = None  # from here to the keypose the hold is held rigid, but see _slip
             if cfg.finger_centring:
                 self._centre_between_fingers()
+            self._lifted = None if self._seen is None else (self._hand_T_box, self._seen)
         self._grasped = self.arm.fk(self.motion.q)
         lift = self._grasped.copy()
         lift[2, 3] += cfg.lift_height_m
@@ -555,6 +576,8 @@ class YodoPolicy:
         self._turned = self._turned @ HALF_TURN
         if self._seen is not None:
             self._seen = self._seen @ HALF_TURN
+        if self._lifted is not None:
+            self._lifted = tuple(h @ HALF_TURN for h in self._lifted)
         self._pending = [(t, None if h is None else h @ HALF_TURN) for t, h in self._pending]
 
     def _centre_between_fingers(self) -> None:
@@ -571,7 +594,23 @@ class YodoPolicy:
         cfg = self.cfg
         self.motion.hold(1.0 / cfg.camera_rate_hz + cfg.tracker_latency_s)
 
-    def _refer(self) -> None:
+    def _slip(self) -> None:
+        """At the keypose, the arm still: the hold tilted by the tracker's change since the
+        fingers closed, where that tilt is past ``hold_slip_deg`` and within what a held object
+        does (``hold_max_*``). The tracker's change over the transport is less sure than over
+        the closing (the arm moved fast), so a smaller change is left out, as the shift alone."""
+        cfg = self.cfg
+        if self._lifted is None or self._seen is None:
+            return
+        base, seen_then = self._lifted
+        shift, turn = hold_change(seen_then, self._seen)
+        tilt = self.slip_deg = float(np.degrees(turn.magnitude()))
+        if cfg.hold_slip_deg is None or tilt < cfg.hold_slip_deg:
+            return
+        if tilt <= cfg.hold_max_tilt_deg and np.linalg.norm(shift) <= cfg.hold_max_shift_m:
+            self._hand_T_box = self._moved_hold(base, seen_then, self._seen)
+
+    def _refer(self, fresh: bool = True) -> None:
         """Take the tracker's hold from a fresh frame as the reference: from now on the hold
         the policy acts on moves as the tracker's does, by its change since the reference.
 
@@ -579,7 +618,8 @@ class YodoPolicy:
         0.6 mm off across the shaft (median, 14 trials) where the pre-grasp estimate carried by
         the hand was 0.2 mm off. What it gets right is how the object moves against the hand
         over a short while: as the fingers close, and from the keypose through contact."""
-        self._fresh()
+        if fresh:
+            self._fresh()
         if self._seen is not None:
             self._reference = (self._hand_T_box, self._seen)
 

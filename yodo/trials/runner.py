@@ -343,6 +343,7 @@ class Setting:
                           last_inch_s=policy.last_inch_s,
                           polarity_look=getattr(policy, "polarity_look", None),
                           tracker_dropped_s=getattr(policy, "_tracker_dropped_s", None),
+                          slip_deg=getattr(policy, "slip_deg", None),
                           **_start_errors(env, policy, truth),
                           **_tracker_errors(env, policy, truth),
                           **_belief_errors(env, policy, truth))
