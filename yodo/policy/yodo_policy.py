@@ -225,15 +225,19 @@ class YodoPolicy:
         """The hold the policy acts on moved as the tracker's (``_moved_hold``), unless the
         tracker's change is past what a held object does (``hold_max_*``): then the tracker is
         done with for the trial, and the hold is the one it moved from."""
-        cfg = self.cfg
         base = self._reference[0]
         moved = self._moved_hold(*self._reference, seen)
         tilt = np.degrees(np.arccos(np.clip(base[:3, 2] @ moved[:3, 2], -1.0, 1.0)))
-        if np.linalg.norm(moved[:3, 3] - base[:3, 3]) > cfg.hold_max_shift_m or tilt > cfg.hold_max_tilt_deg:
+        if self._past_held(np.linalg.norm(moved[:3, 3] - base[:3, 3]), tilt):
             self._hand_T_box, self._reference, self._tracker_dropped_s = base, None, self._now
             self._tracker = None
             return
         self._hand_T_box = moved
+
+    def _past_held(self, shift_m: float, tilt_deg: float) -> bool:
+        """Whether a change of the hold is past what a held object does (``hold_max_*``): the
+        tracker's, not the object's."""
+        return shift_m > self.cfg.hold_max_shift_m or tilt_deg > self.cfg.hold_max_tilt_deg
 
     def _moved_hold(self, base: np.ndarray, seen_then: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """The hold base moved as the tracker's hold moved from seen_then to seen
@@ -607,7 +611,7 @@ class YodoPolicy:
         tilt = self.slip_deg = float(np.degrees(turn.magnitude()))
         if cfg.hold_slip_deg is None or tilt < cfg.hold_slip_deg:
             return
-        if tilt <= cfg.hold_max_tilt_deg and np.linalg.norm(shift) <= cfg.hold_max_shift_m:
+        if not self._past_held(np.linalg.norm(shift), tilt):
             self._hand_T_box = self._moved_hold(base, seen_then, self._seen)
 
     def _refer(self, fresh: bool = True) -> None:
