@@ -8,7 +8,7 @@ out_dir: results/assets/${yodo.if:${custom},custom/,''}${category.name}
 
 hydra:
   run:
-    dir: ${out_dir}/.hydra_run   # pinned inside the stage's output; rules pin it the same way
+    dir: ${yodo.beside:${out_dir},.hydra_run}   # beside the output, which appears only whole; rules pin it the same way
   output_subdir: config
   job:
     name: assets

@@ -11,7 +11,7 @@ out_dir: results/baselines/data/${category.name}
 
 hydra:
   run:
-    dir: ${out_dir}/.hydra_run
+    dir: ${yodo.beside:${out_dir},.hydra_run}   # beside the output, which appears only whole; rules pin it the same way
   output_subdir: config
   job:
     name: baseline_data

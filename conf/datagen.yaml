@@ -9,7 +9,7 @@ out_dir: results/nunocs/${category.name}/data_${split}
 
 hydra:
   run:
-    dir: ${out_dir}/.hydra_run
+    dir: ${yodo.beside:${out_dir},.hydra_run}   # beside the output, which appears only whole; rules pin it the same way
   output_subdir: config
   job:
     name: datagen

@@ -89,7 +89,7 @@ def gear_nunocs_dir(assets_dir, tmp_path_factory) -> Path:
     data, out = root / "gear" / "data_train", root / "gear"
     for args in (["datagen", "category=gear", "split=train", f"assets_dir={assets_dir / 'gear'}",
                   f"out_dir={data}", "samples=60", "seed=0", "workers=1",
-                  f"hydra.run.dir={data}/.hydra_run"],
+                  f"hydra.run.dir={root}/.hydra_run_datagen"],
                  ["train-nunocs", "category=gear", "nunocs=smoke", "seed=0", f"data_dir={data}",
                   f"assets_dir={assets_dir / 'gear'}", f"out_dir={out}", "progress=false",
                   f"hydra.run.dir={out}/.hydra_run_train"]):

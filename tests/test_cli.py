@@ -45,9 +45,9 @@ def test_cfg_job_prints_the_config_it_would_run():
 
 def test_custom_gear_instance(tmp_path):
     r = run_yodo("assets", "category=gear", "custom=true", "gear.teeth=24", "gear.module_mm=1.5",
-                 f"out_dir={tmp_path}", f"hydra.run.dir={tmp_path}/.hydra_run")
+                 f"out_dir={tmp_path}/custom_gear", f"hydra.run.dir={tmp_path}/.hydra_run")
     assert r.returncode == 0, r.stderr
-    m = json.loads((tmp_path / "manifest.json").read_text())
+    m = json.loads((tmp_path / "custom_gear" / "manifest.json").read_text())
     assert [i["name"] for i in m["instances"]] == ["custom_gear"]
     assert m["instances"][0]["params"]["teeth"] == 24
     assert len([r for r in m["receptacles"] if r["kind"] == "shaft"]) == 3

@@ -109,8 +109,9 @@ def test_smoke_dag_runs_end_to_end(workdir):
         assert manifest["category"] == category and manifest["counts"]["test"] > 0
         assert (results / "logs" / "assets" / f"{category}.log").stat().st_size > 0
         assert (results / "benchmarks" / "assets" / f"{category}.tsv").exists()
-        # Hydra's run dir is pinned inside the rule's output.
-        assert (results / "assets" / category / ".hydra_run" / "config" / "config.yaml").exists()
+        # Hydra's run dir is pinned beside the rule's output, which appears only whole.
+        assert (results / "assets" / ".hydra_run" / category / "config" / "config.yaml").exists()
+        assert not list((results / "assets").glob(".*.partial"))
         # datagen -> train -> eval at the smoke profile.
         data = json.loads((results / "nunocs" / category / "data_train" / "manifest.json").read_text())
         assert data["split"] == "train" and data["samples"] == 60

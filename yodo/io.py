@@ -1,12 +1,15 @@
-"""Atomic artifact writes: a reader never sees a half-written file under its final name."""
+"""Atomic artifact writes: a reader never sees a half-written file, or a half-built directory,
+under its final name."""
 
 from __future__ import annotations
 
 import io
 import json
 import os
+import shutil
 import tempfile
 import zipfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +33,28 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+@contextmanager
+def staged_directory(path: str | Path):
+    """Yield a fresh staging directory beside ``path``; when the block ends without an error,
+    it replaces ``path`` whole. A killed or failed run leaves nothing at ``path`` for a workflow
+    to take as complete: Snakemake checks a ``directory()`` output only for existence. A stage
+    that a killed run left is removed the next time."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for stale in path.parent.glob(f".{path.name}.*.partial"):
+        shutil.rmtree(stale, ignore_errors=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent))
+    try:
+        os.chmod(stage, 0o777 & ~_UMASK)  # mkdtemp makes 0700
+        yield stage
+        if path.exists():  # the artifact this run replaces
+            shutil.rmtree(path)
+        os.replace(stage, path)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

@@ -115,12 +115,13 @@ def test_seeded_generation_is_deterministic(tmp_path):
     assert len(ma["instances"]) == 3 and all(i["split"] == "train" for i in ma["instances"])
 
 
-def test_failed_build_leaves_no_manifest(tmp_path, monkeypatch):
+def test_failed_build_leaves_the_previous_build_whole(tmp_path, monkeypatch):
     from yodo.assets import build as build_mod
 
-    cfg = compose_assets("category=battery", f"out_dir={tmp_path}")
+    out = tmp_path / "battery"
+    cfg = compose_assets("category=battery", f"out_dir={out}")
     build(cfg)
-    assert (tmp_path / "manifest.json").exists()
+    before = _tree_digest(out)
 
     def boom(*a, **k):
         raise RuntimeError("disk full")
@@ -128,7 +129,8 @@ def test_failed_build_leaves_no_manifest(tmp_path, monkeypatch):
     monkeypatch.setattr(build_mod, "_write_obj", boom)
     with pytest.raises(RuntimeError):
         build(cfg)
-    assert not (tmp_path / "manifest.json").exists()
+    assert _tree_digest(out) == before  # no half-written mesh in it
+    assert [p.name for p in tmp_path.iterdir()] == ["battery"]  # and no stage beside it
 
 
 FIVE_DEG = np.radians(5.0) * np.arange(72)

@@ -11,6 +11,7 @@ rule assets:
     params:
         generator_count=config["assets"]["generator_count"],
         generator_seed=config["seed"],
+        run_dir=lambda w, output: hydra_beside(output[0]),
     threads: 1
     resources:
         mem_mb=2000,
@@ -18,4 +19,4 @@ rule assets:
     shell:
         "yodo assets category={wildcards.category} out_dir={output} "
         "category.generator.count={params.generator_count} category.generator.seed={params.generator_seed} "
-        "hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"

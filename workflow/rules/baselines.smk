@@ -17,6 +17,7 @@ rule baseline_data:
         placements=config["baselines"]["placements_per_instance"],
         azimuths=config["baselines"]["ring_azimuths"],
         seed=config["seed"],
+        run_dir=lambda w, output: hydra_beside(output[0]),
     threads: 2
     resources:
         mem_mb=6000,
@@ -26,7 +27,7 @@ rule baseline_data:
     shell:
         "yodo baseline-data category={wildcards.category} assets_dir={input} out_dir={output} "
         "placements_per_instance={params.placements} ring_azimuths={params.azimuths} "
-        "seed={params.seed} workers={threads} hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+        "seed={params.seed} workers={threads} hydra.run.dir={params.run_dir} > {log} 2>&1"
 
 
 # kPAM and kPAM 2.0 (variant kpam | kpam2): the keypoint net per category, then its own accuracy

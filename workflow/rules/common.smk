@@ -65,6 +65,14 @@ def parent(path, levels=1):
     return path
 
 
+# A directory output's Hydra run dir, beside it: the output appears only whole, renamed into place
+# at the end (yodo.io.staged_directory), so nothing may create it first. As conf/ has it.
+def hydra_beside(path):
+    import os
+
+    return f"{os.path.dirname(path)}/.hydra_run/{os.path.basename(path)}"
+
+
 # The commands that a study reruns with overrides of its own (rules study_train_nunocs,
 # study_parse_demo), one place for both uses.
 TRAIN_NUNOCS = (

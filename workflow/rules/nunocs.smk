@@ -13,6 +13,7 @@ rule datagen:
     params:
         samples=config["nunocs"]["samples"],
         seed=config["seed"],
+        run_dir=lambda w, output: hydra_beside(output[0]),
     threads: 2
     # First of all: the nets, the parses and most trial jobs wait on it, and a two-core job
     # starts only when both cores are free at once. Without a priority the gear data waited
@@ -25,7 +26,7 @@ rule datagen:
     shell:
         "yodo datagen category={wildcards.category} split=train assets_dir={input} out_dir={output} "
         "samples={params.samples} seed={params.seed} workers={threads} "
-        "hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"
 
 
 rule datagen_eval:
@@ -41,6 +42,7 @@ rule datagen_eval:
         samples=config["nunocs"]["eval_samples"],
         # Fresh scenes: a seed stream of its own, never the training one.
         seed=config["seed"] + 1000003,
+        run_dir=lambda w, output: hydra_beside(output[0]),
     threads: 2
     resources:
         mem_mb=4000,
@@ -48,7 +50,7 @@ rule datagen_eval:
     shell:
         "yodo datagen category={wildcards.category} split=test assets_dir={input} out_dir={output} "
         "samples={params.samples} seed={params.seed} workers={threads} "
-        "hydra.run.dir={output}/.hydra_run > {log} 2>&1"
+        "hydra.run.dir={params.run_dir} > {log} 2>&1"
 
 
 rule train_nunocs:

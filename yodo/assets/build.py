@@ -4,7 +4,8 @@ Layout (paths in the manifest are relative to its folder):
     <instance>/mesh.obj             watertight render / ray-cast mesh
     <instance>/collision/NNN.obj    convex parts whose union is the same solid
     receptacles/<name>/...          the same for each receptacle
-The manifest is removed first and written last, atomically: if it exists, the build is complete.
+The directory is built beside ``out_dir`` and renamed into place whole: if it exists, the build is
+complete.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from yodo.assets.config import AssetsConfig
 from yodo.assets.symmetry import instance_symmetry
 from yodo.errors import ConfigError
 from yodo.geometry.solid import convex_parts, prism_mesh, render_mesh
-from yodo.io import atomic_write_json, atomic_write_text
+from yodo.io import atomic_write_json, atomic_write_text, staged_directory
 
 MANIFEST_VERSION = 1
 OBJ_DIGITS = 10  # 0.1 nm in metres: far below the 1e-6 m clearance tolerance
@@ -86,10 +87,12 @@ def instance_specs(cfg: AssetsConfig, cat) -> list[tuple[str, str, object]]:
 
 
 def build(cfg: AssetsConfig) -> dict:
+    with staged_directory(cfg.out_dir) as root:
+        return _build(cfg, root)
+
+
+def _build(cfg: AssetsConfig, root: Path) -> dict:
     cat = categories.get(cfg.category.name)
-    root = Path(cfg.out_dir)
-    manifest_path = root / "manifest.json"
-    manifest_path.unlink(missing_ok=True)
     t0 = time.perf_counter()
     items = instance_specs(cfg, cat)
     instances, receptacles = [], []
@@ -125,7 +128,7 @@ def build(cfg: AssetsConfig) -> dict:
         "receptacles": receptacles,
     }
     manifest["content_sha256"] = hashlib.sha256(repr(manifest).encode()).hexdigest()
-    atomic_write_json(manifest_path, manifest)
+    atomic_write_json(root / "manifest.json", manifest)
     manifest["_build_seconds"] = time.perf_counter() - t0
     return manifest
 

@@ -17,8 +17,8 @@ position among the assets manifest's training instances). The empty table is cap
 view, as a scanning rig would before the objects go on it, its noise from ``[seed, v]``. So the
 data do not depend on the worker count or on which instances a run scans.
 
-Layout of ``out_dir``: ``manifest.json`` (written last; deleted first, so a partial run never
-looks complete) and one ``shard_NNNNN.npz`` per (instance, placement), N images each:
+Layout of ``out_dir`` (built beside it and renamed into place whole, so a partial run never
+looks complete): ``manifest.json`` and one ``shard_NNNNN.npz`` per (instance, placement), N images each:
 
 ========================  ===================  ==========================================
 array                     shape, dtype         meaning
@@ -367,20 +367,28 @@ def _make_shard(job: tuple[int, int, int, str]) -> dict:
 
 def scan(cfg: ScanConfig) -> dict:
     """Write the scans of cfg's category; return the manifest (plus ``_seconds``)."""
-    from rich.console import Console
-    from rich.progress import Progress
-
-    from yodo.baselines.keypoints import names
-    from yodo.io import atomic_write_json, read_json
-    from yodo.observation import Intrinsics
+    from yodo.io import read_json, staged_directory
 
     validate(cfg)
     assets = read_json(Path(cfg.assets_dir) / "manifest.json", produced_by="assets")
     instances = training_instances(cfg, assets)
-    out = Path(cfg.out_dir)
-    manifest_path = out / "manifest.json"
-    manifest_path.unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
+    with staged_directory(cfg.out_dir) as out:
+        manifest = _scan(cfg, instances, out)
+    log.info("%s: %d images (%d views skipped) of %d placements in %.1f s (%.3f s/image) -> %s",
+             cfg.category.name, manifest["images"], manifest["skipped"], len(manifest["shards"]),
+             manifest["_seconds"], manifest["_seconds"] / max(manifest["images"], 1),
+             Path(cfg.out_dir) / "manifest.json")
+    return manifest
+
+
+def _scan(cfg: ScanConfig, instances: list, out: Path) -> dict:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from yodo.baselines.keypoints import names
+    from yodo.io import atomic_write_json
+    from yodo.observation import Intrinsics
+
     views = scan_views(cfg)
     P = cfg.placements_per_instance
     jobs = [(j * P + p, j, p, str(out)) for j in range(len(instances)) for p in range(P)]
@@ -425,10 +433,7 @@ def scan(cfg: ScanConfig) -> dict:
         "seconds": round(seconds, 2),
         "config": json.loads(json.dumps(cfg_dict)),
     }
-    atomic_write_json(manifest_path, manifest)
-    log.info("%s: %d images (%d views skipped) of %d placements in %.1f s (%.3f s/image) -> %s",
-             cfg.category.name, images, manifest["skipped"], len(jobs), seconds,
-             seconds / max(images, 1), manifest_path)
+    atomic_write_json(out / "manifest.json", manifest)
     manifest["_seconds"] = seconds
     return manifest
 

@@ -15,7 +15,7 @@ from rich.progress import Progress
 from yodo.assets.symmetry import rotation_group
 from yodo.datagen.config import DatagenConfig
 from yodo.datagen.shards import MANIFEST_VERSION, pack, shard_name, write_shard
-from yodo.io import atomic_write_json, read_json
+from yodo.io import atomic_write_json, read_json, staged_directory
 
 log = logging.getLogger("yodo.datagen")
 
@@ -41,11 +41,15 @@ def _make_shard(job: tuple[int, int, int, str]) -> dict:
 
 
 def generate(cfg: DatagenConfig) -> dict:
-    out = Path(cfg.out_dir)
-    manifest_path = out / "manifest.json"
-    manifest_path.unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
     assets = read_json(Path(cfg.assets_dir) / "manifest.json", produced_by="assets")
+    with staged_directory(cfg.out_dir) as stage:
+        manifest = _generate(cfg, assets, stage)
+    log.info("%s/%s: %d samples in %.1f s (%.1f samples/s) -> %s", cfg.category.name, cfg.split, cfg.samples,
+             manifest["_seconds"], cfg.samples / manifest["_seconds"], Path(cfg.out_dir) / "manifest.json")
+    return manifest
+
+
+def _generate(cfg: DatagenConfig, assets: dict, out: Path) -> dict:
     instances = [i["name"] for i in assets["instances"] if i["split"] == cfg.split]
     jobs = [(k, first, min(cfg.shard_size, cfg.samples - first), str(out))
             for k, first in enumerate(range(0, cfg.samples, cfg.shard_size))]
@@ -81,9 +85,7 @@ def generate(cfg: DatagenConfig) -> dict:
         "seed": cfg.seed,
         "config": json.loads(json.dumps(cfg_dict)),
     }
-    atomic_write_json(manifest_path, manifest)
-    log.info("%s/%s: %d samples in %.1f s (%.1f samples/s) -> %s", cfg.category.name, cfg.split, cfg.samples,
-             seconds, cfg.samples / seconds, manifest_path)
+    atomic_write_json(out / "manifest.json", manifest)
     manifest["_seconds"] = seconds
     return manifest
 
