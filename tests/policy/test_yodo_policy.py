@@ -167,3 +167,37 @@ def test_the_second_look_tries_each_end_in_place_then_moved_up_nearer_the_camera
     assert [tuple(s) for _, s in moves[:8]] == [tuple(s) for _, s in moves[8:16]]
     for _, shift in moves[16:]:
         np.testing.assert_array_equal(shift, 0.0)
+
+
+def test_a_view_with_no_word_on_the_polarity_moves_on_to_the_other_end():
+    """Where NUNOCS's axis in the second look's view is not the hold's (a hand over an end), the
+    look tries the other end next, not the same view moved a little, and that view decides."""
+    from yodo.policy.yodo_policy import end_to_camera_yaw
+
+    policy = _policy(None, look_shift_m=0.05)
+    box = np.eye(4)
+    box[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # lying
+    box[:3, 3] = [0.5, -0.2, 0.09]
+    policy._world_T_camera = np.eye(4)
+    policy._world_T_camera[:3, 3] = [1.05, 0.3, 0.75]
+    policy._intrinsics = None
+    policy._hand_T_box = np.eye(4)
+    policy._carried, policy._seen, policy._pending = np.eye(4), None, []
+    policy.look = SimpleNamespace(start=SimpleNamespace(extents=[0.014, 0.014, 0.05],
+                                                        pose=SimpleNamespace(upside_down_p=0.3)))
+    policy.arm = SimpleNamespace(fk=lambda q: box.copy())  # the TCP at the box: the hold is eye
+    policy.motion = SimpleNamespace(q=np.zeros(7), line_end=lambda q, T, v: q,
+                                    move_line=lambda T, v: None)
+    policy.masker = SimpleNamespace(in_view=lambda *a: 1000)
+    policy._looks_again = lambda T: True
+    policy._fresh = lambda: None
+    policy.cell = SimpleNamespace(observe=lambda: None)
+    policy._near_hold = lambda obs, T: (np.zeros((500, 3)), np.eye(4))
+    says = iter([None, 0.99])  # the first view: no word; the other end's: upside down
+    policy._upside_down_seen = lambda pts, camera_T_box: next(says)
+
+    assert policy._look_at_the_ends()
+    phi = end_to_camera_yaw(box, policy._world_T_camera[:3, 3])
+    np.testing.assert_allclose(np.radians(policy.polarity_look["turns_deg"]),
+                               [phi, phi - np.copysign(np.pi, phi)])
+    assert policy.polarity_look["turned_over"]

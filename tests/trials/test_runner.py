@@ -60,8 +60,8 @@ def _policy(run):
     class Policy:
         phase, subgoal, timings, last_inch_s, look, tracked, marks = "grasp", 0, {}, None, None, [], {}
 
-        def __init__(self, cell, models, task, seed):
-            self.cell = cell
+        def __init__(self, cell, models, task, seed, settings):
+            self.cell, self.settings = cell, settings
 
         def run(self):
             run(self)
@@ -159,6 +159,36 @@ def test_a_demo_of_another_task_is_refused(cfg):
     with pytest.raises(YodoError, match="is of gear_insertion, not battery_standing"):
         Setting(TrialsConfig(**{**cfg.__dict__, "task": "battery_standing", "tolerance_mm": None,
                                 "instance": "battery3"}))
+
+
+def test_the_policy_settings_reach_the_policy_and_every_record(cfg, monkeypatch):
+    import yodo.trials.methods as methods
+    from yodo.policy.yodo_policy import YodoPolicyConfig
+
+    seen = []
+    monkeypatch.setitem(methods.METHODS, "ours", methods.Method(
+        _policy(lambda policy: seen.append(policy.settings)), "nunocs", True))
+    cfg.policy = YodoPolicyConfig(hold_slip_deg=None, speed_m_s=0.05)
+    validate(cfg)
+    run_stage(cfg)
+    (record,) = read_records(cfg.out)
+    assert seen[0].hold_slip_deg is None and seen[0].speed_m_s == 0.05
+    assert record["policy_changes"] == {"hold_slip_deg": None, "speed_m_s": 0.05}
+    # What the method or the trial decides is not a setting.
+    for bad, key in ((dict(tracking=False), "policy.tracking"), (dict(seed=3), "policy.seed"),
+                     (dict(insert_speed_m_s=0.0), "policy.insert_speed_m_s"),
+                     (dict(anchor_transfer="centre"), "policy.anchor_transfer")):
+        with pytest.raises(ConfigError, match=key):
+            validate(TrialsConfig(**{**cfg.__dict__, "policy": YodoPolicyConfig(**bad)}))
+
+
+def test_the_cli_names_a_bad_policy_setting_in_one_line(cfg):
+    for arg, says in (("policy.hold_slip_degs=3", "hold_slip_degs"),
+                      ("policy.speed_m_s=-0.1", "policy.speed_m_s: must be > 0")):
+        r = run_yodo("trials", "method=ours", "task=gear_insertion", "tolerance_mm=0.5",
+                     "instance=gear3", f"demo={cfg.demo}", f"out={cfg.out}", arg)
+        assert r.returncode != 0 and says in r.stderr, r.stderr
+        assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1, r.stderr
 
 
 def test_the_cli_names_a_bad_method_in_one_line(cfg):

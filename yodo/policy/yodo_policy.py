@@ -141,6 +141,40 @@ class YodoPolicyConfig:
     seed: int = 0
 
 
+# What the method decides, not the policy's settings (yodo.trials.methods).
+_FIXED = {"tracking": "the method decides it: method=ours_no_tracking is Ours without the tracker",
+          "seed": "each trial's seed decides it (set the trials' seed=)"}
+# The settings that must be > 0; every other number of the config must be >= 0.
+_POSITIVE = ("pregrasp_height_m", "lift_height_m", "speed_m_s", "insert_speed_m_s",
+             "grasp_close_s", "release_s", "planner_budget_s", "symmetry_step_deg", "path_checks",
+             "hold_max_shift_m", "hold_max_tilt_deg", "polarity_look_points",
+             "polarity_look_axis_deg", "camera_rate_hz")
+
+
+def validate(cfg: YodoPolicyConfig, prefix: str = "policy") -> None:
+    from dataclasses import fields
+
+    from yodo.errors import require
+    from yodo.perception.cell_tracking import validate as validate_tracking
+    from yodo.perception.segmentation import validate as validate_segmentation
+    from yodo.policy.reprojection import TRANSFERS
+
+    default = YodoPolicyConfig()
+    for name, why in _FIXED.items():
+        require(getattr(cfg, name) == getattr(default, name), f"{prefix}.{name}", why)
+    for f in fields(YodoPolicyConfig):
+        v = getattr(cfg, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            continue
+        low = "> 0" if f.name in _POSITIVE else ">= 0"
+        require(bool(np.isfinite(v)) and (v > 0 if f.name in _POSITIVE else v >= 0),
+                f"{prefix}.{f.name}", f"must be {low}, got {v!r}")
+    require(cfg.anchor_transfer in TRANSFERS, f"{prefix}.anchor_transfer",
+            f"must be one of {', '.join(TRANSFERS)}, got {cfg.anchor_transfer!r}")
+    validate_segmentation(cfg.observe.segmentation, f"{prefix}.observe.segmentation")
+    validate_tracking(cfg.tracking_cfg, f"{prefix}.tracking_cfg")
+
+
 @dataclass
 class Cell:
     """What the policy reaches the cell through: frames and joint states, joint targets."""
@@ -462,23 +496,25 @@ class YodoPolicy:
         posed there by the kinematics, would leave ``polarity_look_points`` of the cell's pixels
         in view; else moved higher or nearer the camera, then the other end turned to the
         camera, then each end part of the way (``_look_moves``). NUNOCS sees the new view
-        afresh; its axis must agree with the hold's to within ``polarity_look_axis_deg``, and
-        its polarity overrules the first look's only where it is surer (the two views as
+        afresh; its axis must agree with the hold's to within ``polarity_look_axis_deg``, else
+        the view has no word and the next turn is tried (a hand over an end left NUNOCS 62-73
+        degrees off the axis in two assembly trials); its polarity overrules the first look's only where it is surer (the two views as
         independent evidence: their odds multiply)."""
-        cfg, m = self.cfg, self.models
+        cfg = self.cfg
         tcp = self.arm.fk(self.motion.q)
         box = tcp @ self._hand_T_box
         if not self._looks_again(box):
             return False
-        from yodo.nunocs.infer import NunocsFitError, NunocsInputError, predict
-
         centre = box[:3, 3]
         phi = end_to_camera_yaw(box, self._world_T_camera[:3, 3])
         look = self.polarity_look = dict(seen_deg=self._edge_on_deg(box), turns_deg=[], shifts_m=[],
-                                         points=[], axis_deg=None, upside_down_p=None,
+                                         points=[], axes_deg=[], axis_deg=None, upside_down_p=None,
                                          turned_over=False, grasped_again=False)
         opening = float(np.mean(self.look.start.extents[:2]))  # the fingers closed on the cell
+        no_word = None  # the turn whose view had no word on the polarity
         for turn_rad, shift in self._look_moves(box, phi):
+            if turn_rad == no_word:  # the next turn, not the same view moved a little
+                continue
             turn = np.eye(4)
             turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, turn_rad]).as_matrix()
             turn[:3, 3] = centre - turn[:3, :3] @ centre
@@ -498,28 +534,40 @@ class YodoPolicy:
             look["turns_deg"].append(float(np.degrees(turn_rad)))
             look["shifts_m"].append([float(x) for x in shift])
             look["points"].append(int(len(pts)))
-            if len(pts) >= cfg.polarity_look_points:
+            if len(pts) < cfg.polarity_look_points:
+                continue
+            p = self._upside_down_seen(pts, camera_T_box)
+            if p is not None:
                 break
+            no_word = turn_rad
         else:
             return False
-        try:
-            seen = predict(m.nunocs, pts)
-        except (NunocsInputError, NunocsFitError):
-            return False
-        along = float(seen.R[:, 2] @ camera_T_box[:3, 2])
-        look["axis_deg"] = float(np.degrees(np.arccos(min(1.0, abs(along)))))
-        if look["axis_deg"] > cfg.polarity_look_axis_deg:  # not the same cell's axis: no word
-            return False
-        # P(the hold is upside down), as this view says: NUNOCS's confidence in its own up,
-        # against the hold's up or with it.
-        confidence = max(seen.upside_down_p, 1.0 - seen.upside_down_p)
-        p = look["upside_down_p"] = confidence if along < 0 else 1.0 - confidence
         first = self.look.start.pose.upside_down_p
         if p <= max(first, 1.0 - first):
             return False
         self._turn_over()
         look["turned_over"] = True
         return True
+
+    def _upside_down_seen(self, pts: np.ndarray, camera_T_box: np.ndarray) -> float | None:
+        """P(the hold is upside down) as NUNOCS, seeing the held cell afresh in ``pts``, says:
+        its confidence in its own up, against the hold's up or with it. None where its axis is
+        not the hold's to within ``polarity_look_axis_deg`` (not the same cell's axis: no word)."""
+        from yodo.nunocs.infer import NunocsFitError, NunocsInputError, predict
+
+        look = self.polarity_look
+        try:
+            seen = predict(self.models.nunocs, pts)
+        except (NunocsInputError, NunocsFitError):
+            return None
+        along = float(seen.R[:, 2] @ camera_T_box[:3, 2])
+        look["axis_deg"] = float(np.degrees(np.arccos(min(1.0, abs(along)))))
+        look["axes_deg"].append(look["axis_deg"])
+        if look["axis_deg"] > self.cfg.polarity_look_axis_deg:
+            return None
+        confidence = max(seen.upside_down_p, 1.0 - seen.upside_down_p)
+        p = look["upside_down_p"] = confidence if along < 0 else 1.0 - confidence
+        return p
 
     def _look_moves(self, box: np.ndarray, phi: float):
         """The second look's moves of the lifted cell, in the order tried: (turn about the

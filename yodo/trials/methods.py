@@ -1,5 +1,6 @@
 """The methods a trial can run, by name (``yodo trials method=<name>``): each a factory of a
-policy from the cell, the models the method knows beforehand, the task and the trial's seed,
+policy from the cell, the models the method knows beforehand, the task, the trial's seed and the
+policy's settings (``policy.*``: every method's; the method sets what makes it that method),
 with the trained model it needs (``model``: NUNOCS, a baseline's keypoint net, or DON's
 descriptor net with the task's keypoints) and whether
 it follows the parsed demo. A policy has ``run()`` (its motions, raising where it cannot go on)
@@ -8,7 +9,7 @@ and reports ``phase``, ``subgoal``, ``timings``, ``last_inch_s``, ``look`` (its 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import Callable
 
 from yodo.errors import ConfigError
@@ -16,26 +17,28 @@ from yodo.errors import ConfigError
 
 @dataclass(frozen=True)
 class Method:
-    make: Callable  # (cell, models, task, seed) -> policy
+    make: Callable  # (cell, models, task, seed, YodoPolicyConfig) -> policy
     model: str  # "nunocs" | "kpam" | "kpam2" | "don": the trained model it loads
     demo: bool  # whether it follows the parsed demo
 
 
 def _yodo(tracking: bool):
-    def make(cell, models, task: str, seed: int):
-        from yodo.policy.yodo_policy import YodoPolicy, YodoPolicyConfig
+    def make(cell, models, task: str, seed: int, settings):
+        from yodo.policy.yodo_policy import YodoPolicy
 
-        return YodoPolicy(cell, models, task, YodoPolicyConfig(tracking=tracking, seed=seed))
+        return YodoPolicy(cell, models, task, replace(settings, tracking=tracking, seed=seed))
 
     return make
 
 
 def _kpam(variant: str, bc: bool):
-    def make(cell, models, task: str, seed: int):
+    def make(cell, models, task: str, seed: int, settings):
         from yodo.baselines.kpam.policy import KpamPolicy, KpamPolicyConfig
 
-        return KpamPolicy(cell, models, task, KpamPolicyConfig(
-            variant=variant, bc=bc, tracking=False, finger_centring=False, seed=seed))
+        shared = {f.name: getattr(settings, f.name) for f in fields(settings)}
+        return KpamPolicy(cell, models, task, KpamPolicyConfig(**{
+            **shared, "variant": variant, "bc": bc, "tracking": False, "finger_centring": False,
+            "seed": seed}))
 
     return make
 

@@ -32,6 +32,8 @@ from yodo.trials.faults import Fault, FaultConfig
 from yodo.trials.faults import validate as validate_faults
 
 from yodo.errors import ArtifactError, ConfigError, YodoError, require
+from yodo.policy.yodo_policy import YodoPolicyConfig
+from yodo.policy.yodo_policy import validate as validate_policy
 from yodo.io import atomic_write_text
 from yodo.sim.cell_start import box_errors, true_box
 
@@ -68,6 +70,9 @@ class TrialsConfig:
     study: str = "paper"
     study_kind: str = "paper"
     study_changes: list[str] = field(default_factory=list)
+    # The policy's settings, every method's (``policy.hold_slip_deg=null``; a study's ``trials``
+    # overrides can set them). The method sets whether it tracks, and the trial its seed.
+    policy: YodoPolicyConfig = field(default_factory=YodoPolicyConfig)
 
 
 STUDY_KINDS = ("paper", "strategy", "ablation", "disturbance", "fault")
@@ -85,11 +90,28 @@ def validate(cfg: TrialsConfig) -> None:
     require(cfg.study_kind in STUDY_KINDS, "study_kind",
             f"must be one of {', '.join(STUDY_KINDS)}, got {cfg.study_kind!r}")
     validate_setting(cfg.task, cfg.tolerance_mm)
+    validate_policy(cfg.policy)
     require(not m.demo or bool(cfg.demo), "demo", f"{cfg.method} follows a parsed demo: set demo=<parsed.npz>")
     require(cfg.trials >= 1, "trials", f"must be >= 1, got {cfg.trials}")
     require(bool(cfg.instance) != bool(cfg.instances), "instances",
             "give one test instance (instance=<name>) or a list (instances=[<name>,...]), not both")
     require(len(set(instance_list(cfg))) == len(instance_list(cfg)), "instances", "must not repeat an instance")
+
+
+def policy_changes(settings: YodoPolicyConfig) -> dict:
+    """The policy's settings that differ from the defaults, by dotted key (each record's)."""
+    from omegaconf import OmegaConf
+
+    def leaves(node, prefix=""):
+        for k, v in node.items():
+            if isinstance(v, dict):
+                yield from leaves(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}", v
+
+    now = dict(leaves(OmegaConf.to_container(OmegaConf.structured(settings))))
+    default = dict(leaves(OmegaConf.to_container(OmegaConf.structured(YodoPolicyConfig()))))
+    return {k: v for k, v in now.items() if v != default[k]}
 
 
 def instance_list(cfg: TrialsConfig) -> list[str]:
@@ -202,6 +224,7 @@ class Setting:
         self.cfg = cfg
         self.method = method(cfg.method)
         self.factory = self.method.make
+        self.policy_changes = policy_changes(cfg.policy)
         self.demo = DemoTrajectory.load(cfg.demo, task=cfg.task) if self.method.demo else None
         self.env = make_env(cfg.task, assets_dir=cfg.assets_dir, obstacle=cfg.obstacle,
                             camera=cfg.camera)
@@ -278,7 +301,7 @@ class Setting:
         cfg, env = self.cfg, self.env
         seed = placement_seed(cfg.seed, cfg.task, cfg.tolerance_mm, cfg.obstacle, self.instance, k)
         record = dict(study=cfg.study, study_kind=cfg.study_kind, study_changes=list(cfg.study_changes),
-                      method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
+                      policy_changes=self.policy_changes, method=cfg.method, task=cfg.task, tolerance_mm=cfg.tolerance_mm,
                       layout=layout(cfg.obstacle), instance=self.instance, trial=k, seed=seed)
         t0 = time.perf_counter()
         try:
@@ -305,7 +328,7 @@ class Setting:
                 env.control_listeners.append(fault)
                 stack.callback(env.control_listeners.remove, fault)
             try:
-                policy = self.factory(cell, self.models(), cfg.task, seed)
+                policy = self.factory(cell, self.models(), cfg.task, seed, cfg.policy)
                 if cfg.disturbance.enabled:
                     push = Push(env, policy, cfg.disturbance, seed)
                     env.control_listeners.append(push)
