@@ -78,6 +78,8 @@ PIPELINE_CASES = [  # (what to break in conf/pipeline/default.yaml, the key)
     (lambda c: _study(c).__setitem__("trials", ["camera.depth_nois_sigma_m=0.1"]), "studies[0] (demo_human_pivot).trials"),
     (lambda c: _study(c).__setitem__("parse", ["keypose_distance_m=abc"]), "studies[0] (demo_human_pivot).parse"),
     (lambda c: _study(c).__setitem__("nunocs", ["nunocs.hed=regression"]), "studies[0] (demo_human_pivot).nunocs"),
+    (lambda c: _study(c).__setitem__("record", ["clearance_mn=0.1"]), "studies[0] (demo_human_pivot).record"),
+    (lambda c: _study(c).__setitem__("trials", ["policy.hold_slip_degs=3"]), "studies[0] (demo_human_pivot).trials"),
     (lambda c: _study(c).__setitem__("trials", ["no spaces=1"]), "studies[0].trials[0]"),
 ]
 

@@ -66,7 +66,8 @@ def _commands(r, stage):
 def test_the_default_dag_runs_every_study_on_the_artifacts_it_changes(workdir):
     """The smoke runs only a study that overrides the trials; this checks, in the default
     config's DAG, that a NUNOCS study trains its own net and parses with it, that a parse study
-    parses again with the paper's net, and that each one's trials load exactly those."""
+    parses again with the paper's net, that a record study records its demo again, and that
+    each one's trials load exactly those."""
     r = _snakemake("-n", "-p", "--cores", "2", "--configfile", "conf/pipeline/default.yaml", cwd=workdir)
     assert r.returncode == 0, r.stderr[-3000:]
     train = [c for c in _commands(r, "train-nunocs") if "studies/nunocs_regression/" in c]
@@ -84,6 +85,16 @@ def test_the_default_dag_runs_every_study_on_the_artifacts_it_changes(workdir):
     t = trials["results/trials/depth_noise_x3/ours/gear_insertion/0.5_open.jsonl"]
     assert "nunocs_dir=results/nunocs " in t and "demo=results/demos/gear_insertion/human_naive/parsed.npz" in t
     assert "camera.depth_noise_sigma_m=0.0006" in t
+    # A record study records its demo again with its overrides (each key once), parses that
+    # video, and its trials imitate that parse; the paper's demos keep the paper's settings.
+    record = {c.split("out_dir=")[1].split()[0]: c for c in _commands(r, "record-demo")}
+    mine = record["results/studies/demo_shaft_0p1mm/demos/gear_insertion/human_naive"]
+    assert "clearance_mm=0.1 " in mine and mine.count("clearance_mm=") == 1
+    assert "clearance_mm=0.5 " in record["results/demos/gear_insertion/human_naive"]
+    assert "demo_dir=results/studies/demo_shaft_0p1mm/demos/gear_insertion/human_naive " in \
+        parse["results/studies/demo_shaft_0p1mm/demos/gear_insertion/human_naive"]
+    t = trials["results/trials/demo_shaft_0p1mm/ours/gear_insertion/0.1_open.jsonl"]
+    assert "demo=results/studies/demo_shaft_0p1mm/demos/gear_insertion/human_naive/parsed.npz" in t
 
 
 def test_lint_leaves_only_the_justified_conda_lint(workdir):

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from yodo.errors import ConfigError
 
-STAGES_OF_STUDIES = {"trials": "trials", "parse": "parse-demo", "nunocs": "train-nunocs"}
+STAGES_OF_STUDIES = {"trials": "trials", "parse": "parse-demo", "nunocs": "train-nunocs",
+                     "record": "record-demo"}
 
 
 def _key(path) -> str:

@@ -49,7 +49,8 @@ trials:                  # the paper's methods on every test instance (rules tri
 # The paper's Fig. 5(b) and the ablations (rule trials under trials/<name>/, then tables): each
 # study is the grid again with one change. The defaults they are compared with are the paper
 # study's (the settings above). Upstream artifacts are reused where a study does not change them:
-# only a `nunocs` override trains a net again, only a `parse` or `nunocs` one parses the demos again.
+# only a `nunocs` override trains a net again, only a `record` one records the demos again, and only
+# a `record`, `parse` or `nunocs` one parses them again.
 studies:
   - {name: demo_human_pivot, kind: strategy, demo_strategy: human_pivot, methods: [ours],
      settings: [{task: gear_insertion, tolerance_mm: 0.5}]}
@@ -71,3 +72,8 @@ studies:
      settings: *ablation_settings}   # Fig. 5(e)
   - {name: depth_noise_x3, kind: ablation, trials: [camera.depth_noise_sigma_m=0.0006], methods: [ours],
      settings: *ablation_settings}
+  # The gear demo on its 0.1 mm shaft instead of the paper's 0.5 mm: the 0.5 mm one's path holds
+  # 0.25 mm of the shaft's play, which CatBC replays (docs/trials.md, "the demo's own play").
+  - {name: demo_shaft_0p1mm, kind: ablation, record: [clearance_mm=0.1], methods: [ours],
+     settings: [{task: gear_insertion, tolerance_mm: 0.1}, {task: gear_insertion, tolerance_mm: 0.5},
+                {task: gear_insertion, tolerance_mm: 5.0}]}

@@ -79,6 +79,10 @@ TRAIN_NUNOCS = (
     "yodo train-nunocs category={wildcards.category} nunocs={params.profile} seed={params.seed} "
     "data_dir={input.data} assets_dir={input.assets} out_dir={params.out_dir} progress=false "
     "nunocs.num_threads={threads} {params.overrides} hydra.run.dir={params.out_dir}/.hydra_run_train > {log} 2>&1")
+RECORD_DEMO = (
+    "yodo record-demo task={wildcards.task} strategy={wildcards.strategy} {params.settings} "
+    "assets_dir={params.assets} out_dir={params.out_dir} "
+    "hydra.run.dir={params.out_dir}/.hydra_run_record > {log} 2>&1")
 PARSE_DEMO = (
     "yodo parse-demo demo_dir={params.demo_dir} out_dir={params.out_dir} nunocs_dir={params.nunocs} "
     "assets_dir={params.assets} {params.overrides} hydra.run.dir={params.out_dir}/.hydra_run_parse > {log} 2>&1")
@@ -106,6 +110,18 @@ def demo_setting(w):
         if d["task"] == w.task and d["strategy"] == w.strategy:
             return d
     raise ValueError(f"no demo {w.task}/{w.strategy} in config demos")
+
+
+# What record-demo is given for a demo (config demos, demo_clearance_mm, seed), with a study's
+# `record` overrides in place of the keys they name (one value per key on the command line).
+def record_settings(w, study_name=None):
+    d = demo_setting(w)
+    out = dict(instance=d.get("instance") or "null", clearance_mm=config["demo_clearance_mm"],
+               seed=config["seed"])
+    for o in study(study_name).get("record", []) if study_name else []:
+        key, _, value = o.partition("=")
+        out[key] = value
+    return " ".join(f"{k}={v}" for k, v in out.items())
 
 
 # The trials' instances (config trials.instances) default to all test instances of the category
@@ -150,7 +166,7 @@ def study_demo(name, task):
     strategy = s.get("demo_strategy", config["trials"]["demo_strategy"])
     if not any(d["task"] == task and d["strategy"] == strategy for d in config["demos"]):
         raise ValueError(f"study {name!r} imitates the {strategy} demo of {task}, which is not in config demos")
-    own = s.get("parse") or s.get("nunocs")
+    own = s.get("parse") or s.get("nunocs") or s.get("record")
     return f"{RESULTS}/{f'studies/{name}/' if own else ''}demos/{task}/{strategy}/parsed.npz"
 
 
@@ -158,7 +174,7 @@ def study_changes(name):
     """What a study changes, as `stage: override` strings (carried into its trial records)."""
     s = study(name)
     out = [f"demo_strategy={s['demo_strategy']}"] if "demo_strategy" in s else []
-    for stage in ("nunocs", "parse", "trials"):
+    for stage in ("record", "nunocs", "parse", "trials"):
         out += [f"{stage}:{o}" for o in s.get(stage, [])]
     return out
 

@@ -15,9 +15,7 @@ rule record_demo:
         f"{RESULTS}/benchmarks/record_demo/{{task}}_{{strategy}}.tsv"
     params:
         out_dir=lambda w, output: parent(output.video),
-        instance=lambda w: demo_setting(w).get("instance") or "null",
-        clearance=config["demo_clearance_mm"],
-        seed=config["seed"],
+        settings=lambda w: record_settings(w),
         # The task envs take the folder of every category's assets.
         assets=lambda w, input: parent(input[0]),
     threads: 1
@@ -25,10 +23,7 @@ rule record_demo:
         mem_mb=6000,
         runtime=10,
     shell:
-        "yodo record-demo task={wildcards.task} strategy={wildcards.strategy} "
-        "instance={params.instance} clearance_mm={params.clearance} seed={params.seed} "
-        "assets_dir={params.assets} out_dir={params.out_dir} "
-        "hydra.run.dir={params.out_dir}/.hydra_run_record > {log} 2>&1"
+        RECORD_DEMO
 
 
 rule parse_demo:

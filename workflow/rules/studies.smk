@@ -1,6 +1,30 @@
 # The studies' own upstream artifacts (config studies): a NUNOCS Net trained with the study's
-# overrides on the paper's data, and the demo videos parsed again with the study's overrides
-# (and its net). A study that changes neither reuses the paper's; its trials are rule trials'.
+# overrides on the paper's data, the demo videos recorded again with the study's overrides, and
+# the demo videos (the paper's or its own) parsed again with the study's overrides (and its net).
+# A study that changes none of them reuses the paper's; its trials are rule trials'.
+
+
+rule study_record_demo:
+    input:
+        lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
+    output:
+        video=f"{RESULTS}/studies/{{study}}/demos/{{task}}/{{strategy}}/video.npz",
+        truth=f"{RESULTS}/studies/{{study}}/demos/{{task}}/{{strategy}}/ground_truth.npz",
+        summary=f"{RESULTS}/studies/{{study}}/demos/{{task}}/{{strategy}}/record.json",
+    log:
+        f"{RESULTS}/logs/study_record_demo/{{study}}_{{task}}_{{strategy}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/study_record_demo/{{study}}_{{task}}_{{strategy}}.tsv"
+    params:
+        out_dir=lambda w, output: parent(output.video),
+        settings=lambda w: record_settings(w, w.study),
+        assets=lambda w, input: parent(input[0]),
+    threads: 1
+    resources:
+        mem_mb=6000,
+        runtime=10,
+    shell:
+        RECORD_DEMO
 
 
 rule study_train_nunocs:
@@ -31,7 +55,8 @@ rule study_train_nunocs:
 
 rule study_parse_demo:
     input:
-        video=f"{RESULTS}/demos/{{task}}/{{strategy}}/video.npz",
+        video=lambda w: f"{RESULTS}/{f'studies/{w.study}/' if study(w.study).get('record') else ''}"
+        f"demos/{w.task}/{w.strategy}/video.npz",
         model=lambda w: f"{study_nunocs_dir(w.study)}/{TASK_CATEGORY[w.task]}/model.pt",
         assets=lambda w: f"{RESULTS}/assets/{TASK_CATEGORY[w.task]}",
     output:

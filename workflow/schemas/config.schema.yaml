@@ -175,6 +175,11 @@ properties:
           type: string
           enum: [human_naive, human_pivot, teleop_naive]
           description: the demo the study imitates (default trials.demo_strategy; it must be in demos)
+        record:
+          $ref: "#/$defs/overrides"
+          description: >-
+            overrides of `yodo record-demo` (clearance_mm=0.1: the demo on another shaft); the
+            study records its demo videos again, the same demonstrator and seed, and parses them
         nunocs:
           $ref: "#/$defs/overrides"
           description: overrides of `yodo train-nunocs`; the study trains a NUNOCS Net of its own and parses its demos with it
