@@ -498,8 +498,8 @@ class YodoPolicy:
         camera, then each end part of the way (``_look_moves``). NUNOCS sees the new view
         afresh; its axis must agree with the hold's to within ``polarity_look_axis_deg``, else
         the view has no word and the next turn is tried (a hand over an end left NUNOCS 62-73
-        degrees off the axis in two assembly trials); its polarity overrules the first look's only where it is surer (the two views as
-        independent evidence: their odds multiply)."""
+        degrees off the axis in two assembly trials). Its polarity overrules the first look's
+        only where it is surer (the two views as independent evidence: their odds multiply)."""
         cfg = self.cfg
         tcp = self.arm.fk(self.motion.q)
         box = tcp @ self._hand_T_box
