@@ -22,6 +22,7 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from yodo.errors import ConfigError, YodoError
+from yodo.io import beside
 from yodo.stages import Stage, resolve
 
 log = logging.getLogger("yodo")
@@ -39,9 +40,7 @@ def _register(stage: Stage) -> None:
     if not OmegaConf.has_resolver("yodo.if"):
         OmegaConf.register_new_resolver("yodo.if", lambda cond, a, b="": a if cond else b)
     if not OmegaConf.has_resolver("yodo.beside"):
-        # A directory artifact's Hydra run dir: beside it, since the artifact appears only whole
-        # (yodo.io.staged_directory). results/assets/gear -> results/assets/.hydra_run/gear
-        OmegaConf.register_new_resolver("yodo.beside", lambda path, sub: str(Path(path).parent / sub / Path(path).name))
+        OmegaConf.register_new_resolver("yodo.beside", beside)
     ConfigStore.instance().store(name=f"{stage.config_name}_schema", node=resolve(stage.schema))
 
 

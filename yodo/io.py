@@ -35,6 +35,14 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     return path
 
 
+def beside(path: str | Path, folder: str) -> str:
+    """``folder``/name in the folder that holds ``path``: a directory artifact's Hydra run dir,
+    which may not be inside it, since it appears only whole (``staged_directory``).
+    results/assets/gear -> results/assets/.hydra_run/gear"""
+    path = Path(path)
+    return str(path.parent / folder / path.name)
+
+
 @contextmanager
 def staged_directory(path: str | Path):
     """Yield a fresh staging directory beside ``path``; when the block ends without an error,

@@ -65,12 +65,12 @@ def parent(path, levels=1):
     return path
 
 
-# A directory output's Hydra run dir, beside it: the output appears only whole, renamed into place
-# at the end (yodo.io.staged_directory), so nothing may create it first. As conf/ has it.
+# A directory output's Hydra run dir, beside it (yodo.io.beside, as conf/ has it): the output
+# appears only whole, renamed into place at the end, so nothing may create it first.
 def hydra_beside(path):
-    import os
+    from yodo.io import beside
 
-    return f"{os.path.dirname(path)}/.hydra_run/{os.path.basename(path)}"
+    return beside(path, ".hydra_run")
 
 
 # The commands that a study reruns with overrides of its own (rules study_train_nunocs,
